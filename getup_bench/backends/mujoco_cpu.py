@@ -1,0 +1,167 @@
+"""CPU backend: MuJoCo's native multithreaded batch stepping (``mujoco.rollout``).
+
+Each robot's model is compiled once. A control step is one ``rollout`` call per robot present in
+the batch (not per env): the 25 ramped controls are built as one array, the threads step every env
+of that robot in C++, and only the sensor block at the tap substeps and the final state come back.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+from mujoco import rollout as mj_rollout
+
+from getup_bench.backends.base import RANDOMIZABLE_FIELDS, Backend
+from getup_bench.robots.robot import BLOCK_SIZE, Robot
+
+_FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+class MujocoCPUBackend(Backend):
+    name = "mujoco"
+    can_switch_robots = True
+
+    def __init__(self, robots: Sequence[Robot], num_envs: int, num_threads: int | None = None):
+        super().__init__(robots, num_envs)
+        threads = num_threads or int(os.environ.get("GETUP_BENCH_THREADS", 0)) or os.cpu_count() or 1
+        self.num_threads = max(1, min(threads, num_envs))
+        self._rollout = mj_rollout.Rollout(nthread=self.num_threads if self.num_threads > 1 else 0)
+        self._models = [r.model for r in self.robots]
+        self._datas = [[mujoco.MjData(m) for _ in range(self.num_threads)] for m in self._models]
+        self._nstate = [mujoco.mj_stateSize(m, _FULL) for m in self._models]
+        # Per robot: state rows for every slot (only rows of slots on that robot are meaningful).
+        self._state = [np.zeros((num_envs, n)) for n in self._nstate]
+        self._ctrl = [np.tile(r.hold_ctrl(), (num_envs, 1)) for r in self.robots]
+        self._slot_models: list[list[mujoco.MjModel] | None] = [None] * len(self.robots)
+        self._env_robot = np.zeros(num_envs, dtype=np.int64)
+        self._block = np.zeros((num_envs, BLOCK_SIZE))
+        self._pitch_cols = [r.pitch_actuators.reshape(-1) for r in self.robots]
+        # Every slot starts on robot 0 at its nominal pose, so read() is valid before any reset.
+        for r in range(len(self.robots)):
+            data = self._datas[r][0]
+            mujoco.mj_resetData(self._models[r], data)
+            data.qpos[:] = self.robots[r].nominal_qpos
+            data.ctrl[:] = self._ctrl[r][0]
+            mujoco.mj_forward(self._models[r], data)
+            state = np.empty(self._nstate[r])
+            mujoco.mj_getState(self._models[r], data, state, _FULL)
+            self._state[r][:] = state
+            if r == 0:
+                self._block[:] = data.sensordata[self.robots[0].block_start :]
+
+    @property
+    def xp(self):
+        return np
+
+    @property
+    def env_robot(self) -> np.ndarray:
+        return self._env_robot
+
+    # --- helpers ----------------------------------------------------------------------------
+    def _models_for(self, r: int, ids: np.ndarray):
+        slot_models = self._slot_models[r]
+        return self._models[r] if slot_models is None else [slot_models[i] for i in ids]
+
+    def _groups(self):
+        for r in range(len(self.robots)):
+            ids = np.flatnonzero(self._env_robot == r)
+            if ids.size:
+                yield r, ids
+
+    def _run(self, r: int, ids: np.ndarray, control: np.ndarray):
+        """Roll out slots ``ids`` of robot ``r`` with control (k, nstep, nu); returns state, sensors."""
+        return self._rollout.rollout(
+            self._models_for(r, ids),
+            self._datas[r],
+            self._state[r][ids],
+            control,
+            skip_checks=False,
+        )
+
+    # --- Backend API ------------------------------------------------------------------------
+    def set_state(self, env_ids, robot, qpos, ctrl) -> None:
+        """Sensor readings refresh on the next ``advance``/``step`` (the task layer advances once)."""
+        ids = np.asarray(env_ids, dtype=np.int64)
+        qpos = np.atleast_2d(np.asarray(qpos, dtype=np.float64))
+        ctrl = np.atleast_2d(np.asarray(ctrl, dtype=np.float64))
+        m = self._models[robot]
+        if qpos.shape != (ids.size, m.nq) or ctrl.shape != (ids.size, m.nu):
+            raise ValueError(
+                f"{self.robots[robot].name}: expected qpos ({ids.size}, {m.nq}) and ctrl ({ids.size}, {m.nu}), "
+                f"got {qpos.shape} and {ctrl.shape}"
+            )
+        self._env_robot[ids] = robot
+        data = self._datas[robot][0]
+        mujoco.mj_resetData(m, data)
+        base = np.empty(self._nstate[robot])
+        mujoco.mj_getState(m, data, base, _FULL)
+        states = np.tile(base, (ids.size, 1))
+        # FULLPHYSICS layout: time, qpos, qvel, act, history, mocap, plugin state.
+        states[:, 0] = 0.0
+        states[:, 1 : 1 + m.nq] = qpos
+        self._state[robot][ids] = states
+        self._ctrl[robot][ids] = ctrl
+
+    def set_model_fields(self, env_ids, robot, fields) -> None:
+        ids = np.asarray(env_ids, dtype=np.int64)
+        if self._slot_models[robot] is None:
+            base = self._models[robot]
+            self._slot_models[robot] = [copy.copy(base) for _ in range(self.num_envs)]
+        models = self._slot_models[robot]
+        for name, values in fields.items():
+            if name not in RANDOMIZABLE_FIELDS:
+                raise KeyError(f"field {name!r} is not randomizable; choose from {RANDOMIZABLE_FIELDS}")
+            values = np.asarray(values)
+            for j, i in enumerate(ids):
+                getattr(models[i], name)[:] = values[j]
+
+    def advance(self, env_ids, nsteps: int) -> None:
+        ids = np.asarray(env_ids, dtype=np.int64)
+        for r in range(len(self.robots)):
+            sel = ids[self._env_robot[ids] == r]
+            if not sel.size:
+                continue
+            control = np.repeat(self._ctrl[r][sel][:, None, :], nsteps, axis=1)
+            state, sensors = self._run(r, sel, control)
+            self._state[r][sel] = state[:, -1]
+            self._block[sel] = sensors[:, -1, self.robots[r].block_start :]
+
+    def step(self, ctrl_from, ctrl_to, substeps: int, taps: Sequence[int]):
+        taps_idx = np.asarray(taps, dtype=np.int64) - 1
+        blocks = np.empty((len(taps_idx), self.num_envs, BLOCK_SIZE))
+        ok = np.ones(self.num_envs, dtype=bool)
+        frac = np.arange(1, substeps + 1, dtype=np.float64) / substeps  # reach target on last substep
+        dt = self._models[0].opt.timestep
+        for r, ids in self._groups():
+            c0, c1 = ctrl_from[ids], ctrl_to[ids]
+            ramp = c0[:, None, :] + frac[None, :, None] * (c1 - c0)[:, None, :]  # (k, substeps, 5)
+            control = np.repeat(self._ctrl[r][ids][:, None, :], substeps, axis=1)
+            cols = self._pitch_cols[r]
+            control[:, :, cols] = np.concatenate([ramp, ramp], axis=-1)
+            t0 = self._state[r][ids, 0]
+            state, sensors = self._run(r, ids, control)
+            final = state[:, -1]
+            start = self.robots[r].block_start
+            blocks[:, ids] = np.moveaxis(sensors[:, taps_idx, start:], 1, 0)
+            # A MuJoCo warning reset (bad qacc) rewinds time to 0: detect it and non-finite states.
+            stable = np.isfinite(final).all(axis=1) & (np.abs(final[:, 0] - t0 - substeps * dt) < 1e-6)
+            stable &= np.isfinite(sensors[:, taps_idx, start:]).all(axis=(1, 2))
+            ok[ids] = stable
+            self._state[r][ids] = final
+            self._ctrl[r][ids] = control[:, -1]
+        self._block[:] = blocks[-1]
+        return blocks, ok
+
+    def read(self) -> np.ndarray:
+        return self._block.copy()
+
+    def get_qpos(self, env_id: int) -> np.ndarray:
+        r = int(self._env_robot[env_id])
+        return self._state[r][env_id, 1 : 1 + self._models[r].nq].copy()
+
+    def close(self) -> None:
+        self._rollout.close()

@@ -1,0 +1,137 @@
+"""The task registry: every standardized task id and its frozen :class:`TaskSpec`."""
+
+from __future__ import annotations
+
+import difflib
+
+from getup_bench.tasks.spec import ProceduralSpec, TaskSpec
+
+ROBOTS: tuple[str, ...] = ("bez1", "op3_rot", "bez2", "bez3", "sigmaban", "wolfgang", "nugus")
+ROBOT_TOKENS: dict[str, str] = {
+    "bez1": "Bez1",
+    "op3_rot": "OP3Rot",
+    "bez2": "Bez2",
+    "bez3": "Bez3",
+    "sigmaban": "Sigmaban",
+    "wolfgang": "Wolfgang",
+    "nugus": "Nugus",
+}
+TOKEN_ROBOTS: dict[str, str] = {v: k for k, v in ROBOT_TOKENS.items()}
+
+# Morphology-scaling training sets (paper Table 4, inferred in ../shared/reference/paper-results.md).
+SCALING_SETS: dict[str, dict[str, tuple[str, ...]]] = {
+    "wolfgang": {
+        "k1": ("op3_rot",),
+        "k2": ("bez2", "sigmaban"),
+        "k3": ("op3_rot", "bez2", "sigmaban"),
+        "k4": ("bez1", "op3_rot", "bez2", "sigmaban"),
+        "k5": ("bez1", "op3_rot", "bez2", "sigmaban", "nugus"),
+        "k6": ("bez1", "op3_rot", "bez2", "bez3", "sigmaban", "nugus"),
+        "Diverse3": ("bez1", "bez3", "nugus"),
+    },
+    "sigmaban": {
+        "k1": ("bez3",),
+        "k2": ("bez3", "op3_rot"),
+        "k3": ("bez3", "op3_rot", "wolfgang"),
+        "k4": ("bez2", "bez3", "op3_rot", "wolfgang"),
+        "k5": ("bez2", "bez3", "op3_rot", "wolfgang", "nugus"),
+        "k6": ("bez1", "op3_rot", "bez2", "bez3", "wolfgang", "nugus"),
+        "Diverse3": ("bez1", "bez3", "nugus"),
+    },
+}
+
+
+def _ordered(robots) -> tuple[str, ...]:
+    return tuple(r for r in ROBOTS if r in set(robots))
+
+
+def _build_registry() -> dict[str, TaskSpec]:
+    specs: list[TaskSpec] = []
+    for r in ROBOTS:
+        t = ROBOT_TOKENS[r]
+        specs.append(
+            TaskSpec(
+                id=f"GetUp-{t}-v0",
+                family="specialist",
+                train_robots=(r,),
+                eval_robots=(r,),
+                description=f"Specialist: train and evaluate on {t}.",
+            )
+        )
+    for r in ROBOTS:
+        t = ROBOT_TOKENS[r]
+        specs.append(
+            TaskSpec(
+                id=f"GetUp-LOO-{t}-v0",
+                family="loo",
+                train_robots=tuple(x for x in ROBOTS if x != r),
+                eval_robots=ROBOTS,
+                zero_shot_robots=(r,),
+                description=f"Leave-one-out: train on the six robots other than {t}; {t} is zero-shot.",
+            )
+        )
+    specs.append(
+        TaskSpec(
+            id="GetUp-All-v0",
+            family="all",
+            train_robots=ROBOTS,
+            eval_robots=ROBOTS,
+            description="Shared policy: train and evaluate on all seven robots.",
+        )
+    )
+    for target, sets in SCALING_SETS.items():
+        tt = ROBOT_TOKENS[target]
+        for key, train in sets.items():
+            train = _ordered(train)
+            specs.append(
+                TaskSpec(
+                    id=f"GetUp-Scale-{tt}-{key}-v0",
+                    family="scale",
+                    train_robots=train,
+                    eval_robots=ROBOTS,
+                    zero_shot_robots=tuple(x for x in ROBOTS if x not in train),
+                    description=(
+                        f"Morphology scaling towards {tt}: train on {len(train)} robot(s) "
+                        f"({', '.join(ROBOT_TOKENS[x] for x in train)}); {tt} is zero-shot."
+                    ),
+                )
+            )
+    specs.append(
+        TaskSpec(
+            id="GetUp-Procedural-v0",
+            family="procedural",
+            train_robots=(),
+            eval_robots=ROBOTS,
+            zero_shot_robots=ROBOTS,
+            procedural=ProceduralSpec(num_morphologies=64, seed=0),
+            description="Train on 64 sampled kid-size morphologies; evaluate zero-shot on all seven.",
+        )
+    )
+    return {s.id: s for s in specs}
+
+
+TASKS: dict[str, TaskSpec] = _build_registry()
+
+
+class UnknownTaskError(KeyError):
+    def __str__(self) -> str:  # KeyError quotes its message; keep it readable
+        return str(self.args[0])
+
+
+def task_ids(family: str | None = None) -> list[str]:
+    return [i for i, s in TASKS.items() if family is None or s.family == family]
+
+
+def get_spec(task_id: str, assets: str | None = None) -> TaskSpec:
+    """The spec of ``task_id`` (optionally on another asset set, e.g. ``"uhg"``)."""
+    bare = task_id.split(":", 1)[-1]
+    spec = TASKS.get(bare)
+    if spec is None:
+        close = difflib.get_close_matches(bare, TASKS, n=3, cutoff=0.6)
+        hint = f" Did you mean: {', '.join(close)}?" if close else ""
+        raise UnknownTaskError(
+            f"unknown task id {task_id!r}.{hint} `getup-bench tasks list` shows all {len(TASKS)} ids."
+        )
+    if assets and assets != spec.assets:
+        spec = spec.with_assets(assets)
+    return spec
