@@ -1,0 +1,99 @@
+"""Statistics reproduce the paper's numbers (paper-results.json) from its per-seed values."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats as st
+
+from getup_bench.eval.stats import summarize, welch, wilson
+
+PAPER_RESULTS = Path(__file__).resolve().parents[2] / "shared" / "reference" / "paper-results.json"
+
+ROBOTS = ["bez1", "op3_rot", "bez2", "bez3", "sigmaban", "wolfgang", "nugus"]
+
+
+@pytest.fixture(scope="module")
+def paper() -> dict:
+    if not PAPER_RESULTS.exists():
+        pytest.skip(f"paper results not found at {PAPER_RESULTS}")
+    return json.loads(PAPER_RESULTS.read_text())
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_loo_diagonal_matches_paper(paper, robot):
+    cell = paper["loo"][robot][robot]
+    s = summarize(cell["per_seed"], seed=0)
+    assert s.n_seeds == 10
+    assert s.mean == pytest.approx(cell["mean"], abs=1e-9)
+    assert s.sd == pytest.approx(cell["std"], abs=6e-4)
+    assert s.sem == pytest.approx(cell["sem"], abs=6e-4)
+    assert s.ci95 == pytest.approx(tuple(cell["ci95_bca"]), abs=6e-4)
+    w = welch(cell["per_seed"], paper["specialist"][robot]["per_seed"])
+    assert w.p == pytest.approx(cell["welch_p_vs_specialist"], rel=1e-9)
+    assert w.t == pytest.approx(cell["welch_t_vs_specialist"], abs=1e-4)
+
+
+def test_every_paper_ci_reproduces(paper):
+    cells = [paper["specialist"][r] for r in ROBOTS]
+    cells += [paper["loo"][h][t] for h in ROBOTS for t in ROBOTS]
+    for key in ("scaling_wolfgang_test", "scaling_sigmaban_test"):
+        cells += list(paper[key].values())
+    for cell in cells:
+        assert summarize(cell["per_seed"]).ci95 == pytest.approx(tuple(cell["ci95_bca"]), abs=6e-4)
+
+
+def test_scaling_p_vs_wolfgang_specialist(paper):
+    spec = paper["specialist"]["wolfgang"]["per_seed"]
+    for key in ("scaling_wolfgang_test", "scaling_sigmaban_test"):
+        for cell in paper[key].values():
+            assert welch(cell["per_seed"], spec).p == pytest.approx(cell["welch_p_vs_wolfgang_specialist"])
+
+
+def test_welch_ci_bez1_shared_vs_specialist(paper):
+    # The notebook's hand-computed Welch CI: shared - specialist = -13.2 pp, 95 % CI -46.0 ... 19.6.
+    w = welch(paper["loo"]["wolfgang"]["bez1"]["per_seed"], paper["specialist"]["bez1"]["per_seed"])
+    assert w.diff == pytest.approx(-13.2)
+    assert w.diff_ci95[0] == pytest.approx(-46.0, abs=0.05)
+    assert w.diff_ci95[1] == pytest.approx(19.6, abs=0.05)
+
+
+def test_welch_ci_matches_scipy():
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(0.6, 0.2, 7), rng.normal(0.4, 0.05, 12)
+    w = welch(a, b)
+    ci = st.ttest_ind(a, b, equal_var=False).confidence_interval(0.95)
+    assert w.diff_ci95 == pytest.approx((ci.low, ci.high))
+    assert w.diff == pytest.approx(a.mean() - b.mean())
+
+
+def test_degenerate_and_single_seed():
+    s = summarize([0.9, 0.9, 0.9])
+    assert s.ci95 == (0.9, 0.9) and s.sd == 0.0 and s.note
+    one = summarize([0.42])
+    assert one.ci95 is None and one.sd is None and one.sem is None and "one seed" in one.note
+    assert one.to_dict()["ci95"] is None
+    w = welch([1.0, 1.0], [1.0, 1.0])
+    assert w.p is None and w.notes
+    assert welch([0.5], [0.1, 0.2]).p is None
+    with pytest.raises(ValueError):
+        summarize([])
+    with pytest.raises(ValueError):
+        summarize([0.1, float("nan")])
+
+
+def test_summarize_is_seeded():
+    x = list(np.random.default_rng(0).uniform(0, 1, 8))
+    assert summarize(x, seed=0).ci95 == summarize(x, seed=0).ci95
+    assert summarize(x, seed=0).ci95 != summarize(x, seed=1).ci95
+
+
+def test_wilson():
+    lo, hi = wilson(50, 100)
+    assert lo == pytest.approx(0.4038, abs=1e-4) and hi == pytest.approx(0.5962, abs=1e-4)
+    assert wilson(0, 20)[0] == 0.0 and wilson(20, 20)[1] == 1.0
+    with pytest.raises(ValueError):
+        wilson(5, 3)
