@@ -108,7 +108,10 @@ def summarize(per_seed_rates: Sequence[float], seed: int = 0) -> Summary:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             res = st.bootstrap(
-                (arr,), np.mean, n_resamples=N_RESAMPLES, method="percentile",
+                (arr,),
+                np.mean,
+                n_resamples=N_RESAMPLES,
+                method="percentile",
                 random_state=np.random.RandomState(seed),
             )
         lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
@@ -128,15 +131,26 @@ def welch(a: Sequence[float], b: Sequence[float]) -> Welch:
     va, vb = float(xa.var(ddof=1)) / na, float(xb.var(ddof=1)) / nb
     se2 = va + vb
     if se2 == 0.0:
-        return Welch(None, None, None, diff, (diff, diff), ma, mb, na, nb,
-                     ["zero variance on both sides: t-test undefined"])
+        return Welch(
+            None,
+            None,
+            None,
+            diff,
+            (diff, diff),
+            ma,
+            mb,
+            na,
+            nb,
+            ["zero variance on both sides: t-test undefined"],
+        )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = st.ttest_ind(xa, xb, equal_var=False)
     df = se2**2 / (va**2 / (na - 1) + vb**2 / (nb - 1))
     half = float(st.t.ppf(0.5 + CONFIDENCE / 2, df)) * math.sqrt(se2)
-    return Welch(float(res.statistic), float(res.pvalue), float(df), diff, (diff - half, diff + half),
-                 ma, mb, na, nb)
+    return Welch(
+        float(res.statistic), float(res.pvalue), float(df), diff, (diff - half, diff + half), ma, mb, na, nb
+    )
 
 
 def wilson(successes: int, episodes: int, confidence: float = CONFIDENCE) -> tuple[float, float]:

@@ -1,0 +1,178 @@
+"""Result files: construction, schema, consistency checks, summary, atomic round trip."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import pytest
+
+from getup_bench import results as R
+from getup_bench.results import wiring
+from getup_bench.tasks.spec import TaskSpec
+
+ROBOTS = ("bez1", "op3_rot", "bez2", "bez3", "sigmaban", "wolfgang", "nugus")
+LOO_WOLFGANG = TaskSpec(
+    id="GetUp-LOO-Wolfgang-v0",
+    family="loo",
+    train_robots=tuple(r for r in ROBOTS if r != "wolfgang"),
+    eval_robots=ROBOTS,
+    zero_shot_robots=("wolfgang",),
+)
+BANKS = {r: f"{i:016x}" for i, r in enumerate(ROBOTS)}
+
+
+def _per_robot(k: int) -> dict:
+    return {
+        r: {"success_rate": (k + i) / 100, "successes": k + i, "episodes": 100, "time_to_stand_mean_s": 1.5}
+        for i, r in enumerate(ROBOTS)
+    }
+
+
+def make_result(spec: TaskSpec = LOO_WOLFGANG, seeds=(0, 1, 2)) -> dict:
+    res = R.new_result(
+        spec,
+        agent="crossq",
+        preset="paper",
+        hyperparameters={"lr": 1e-3, "net": (512, 512)},
+        backend="mujoco",
+        device="cpu",
+        banks={r: BANKS[r] for r in spec.eval_robots},
+        git_commit=None,
+    )
+    for s in seeds:
+        R.add_seed(res, s, _per_robot(10 * s + 40), env_steps=1000, wall_time_s=2.0, policy_path=f"p{s}.onnx")
+    return R.finalize(res)
+
+
+def test_new_result_is_valid_and_summarized():
+    res = make_result()
+    assert res["schema_version"] == R.SCHEMA_VERSION
+    assert res["task"]["spec_hash"] == LOO_WOLFGANG.hash
+    assert res["agent"]["hyperparameters"] == {"lr": 1e-3, "net": [512, 512]}
+    assert res["versions"]["python"] and "getup_bench" in res["versions"]
+    row = res["summary"]["wolfgang"]
+    assert row["zero_shot"] is True and res["summary"]["bez1"]["zero_shot"] is False
+    assert row["n_seeds"] == 3
+    assert row["mean"] == pytest.approx((45 + 55 + 65) / 300)
+    lo, hi = row["ci95"]
+    assert 0 <= lo <= row["mean"] <= hi <= 1
+
+
+def test_summary_reproduces_paper_ci_in_fractions():
+    # Per-seed LOO-Bez1 zero-shot values (percent) from paper-results.json: CI 12.1-34.109 %.
+    pct = [58.0, 19.0, 23.0, 6.0, 12.0, 13.0, 6.0, 18.0, 3.0, 43.0]
+    row = R.summary_row([p / 100 for p in pct], zero_shot=True)
+    assert row["mean"] == pytest.approx(0.201)
+    assert row["sd"] == pytest.approx(0.17578, abs=1e-5)
+    assert row["ci95"] == pytest.approx([0.121, 0.34109], abs=1e-5)
+
+
+def test_single_seed_and_degenerate():
+    res = make_result(seeds=(5,))
+    assert res["summary"]["bez1"]["ci95"] is None and "one seed" in res["summary"]["bez1"]["note"]
+    row = R.summary_row([0.5, 0.5], zero_shot=False)
+    assert row["ci95"] == [0.5, 0.5]
+
+
+def test_round_trip(tmp_path):
+    res = make_result()
+    path = R.write_result(tmp_path / "sub" / "result.json", res)
+    assert R.load_result(path) == res
+    assert not [p for p in path.parent.iterdir() if p.name != "result.json"]  # no temp files left
+
+
+def _errors(obj) -> str:
+    with pytest.raises(R.ResultError) as exc:
+        R.validate_result(obj)
+    return str(exc.value)
+
+
+def test_schema_errors_name_paths():
+    res = make_result()
+    bad = copy.deepcopy(res)
+    bad["seeds"][1]["per_robot"]["bez2"]["success_rate"] = 55.0  # percent, not a fraction
+    del bad["agent"]["name"]
+    msg = _errors(bad)
+    assert "seeds/1/per_robot/bez2/success_rate" in msg
+    assert "agent: 'name' is a required property" in msg
+
+    bad = copy.deepcopy(res)
+    bad["surprise"] = 1
+    assert "surprise" in _errors(bad)
+
+    bad = copy.deepcopy(res)
+    bad["task"]["spec_hash"] = None  # only reported rows may lack a spec hash
+    assert "task/spec_hash" in _errors(bad)
+
+
+def test_wrong_version_is_explicit():
+    res = make_result()
+    res["schema_version"] = 2
+    assert "unsupported result schema_version 2" in _errors(res)
+
+
+def test_consistency_errors():
+    res = make_result()
+    bad = copy.deepcopy(res)
+    bad["seeds"][0]["per_robot"]["bez1"]["successes"] = 99
+    assert "successes/episodes" in _errors(bad)
+
+    bad = copy.deepcopy(res)
+    bad["seeds"][0]["per_robot"]["bez1"]["successes"] = 200
+    assert "successes 200 > episodes 100" in _errors(bad)
+
+    bad = copy.deepcopy(res)
+    bad["seeds"][1]["seed"] = 0
+    assert "seed 0 appears twice" in _errors(bad)
+
+    bad = copy.deepcopy(res)
+    bad["summary"]["nugus"]["mean"] = 0.99
+    assert "summary/nugus/mean" in _errors(bad)
+
+    spec = TaskSpec(id="GetUp-Bez1-v0", family="specialist", train_robots=("bez1",), eval_robots=("bez1",))
+    bad = R.new_result(spec, agent="zero", banks={"bez1": BANKS["bez1"]}, git_commit=None)
+    R.add_seed(bad, 0, _per_robot(1))
+    with pytest.raises(R.ResultError, match="'bez2' is not an evaluation robot"):
+        R.finalize(bad)
+
+
+def test_load_rejects_truncated_and_oversized(tmp_path):
+    text = json.dumps(make_result())
+    p = tmp_path / "t.json"
+    p.write_text(text[: len(text) // 2])
+    with pytest.raises(R.ResultError, match="not valid JSON.*truncated"):
+        R.load_result(p)
+    p.write_text(text)
+    with pytest.raises(R.ResultError, match="limit is 100 bytes"):
+        R.load_result(p, max_bytes=100)
+    p.write_text("[1, 2]")
+    with pytest.raises(R.ResultError, match="JSON object"):
+        R.load_result(p)
+    with pytest.raises(R.ResultError, match="not found"):
+        R.load_result(tmp_path / "missing.json")
+
+
+def test_write_refuses_invalid(tmp_path):
+    res = make_result()
+    res["seeds"] = []
+    with pytest.raises(R.ResultError, match="seeds"):
+        R.write_result(tmp_path / "x.json", res)
+    assert not list(tmp_path.iterdir())
+
+
+def test_bank_hashes_go_through_wiring(monkeypatch):
+    monkeypatch.setattr(wiring, "bank_hash", lambda spec, robot: f"{len(robot):016x}")
+    res = R.new_result(LOO_WOLFGANG, agent="zero", git_commit=None)
+    assert res["banks"]["op3_rot"] == f"{7:016x}" and set(res["banks"]) == set(ROBOTS)
+
+
+def test_registry_tasks_build_valid_blocks():
+    tasks = pytest.importorskip("getup_bench.tasks")
+    for tid in tasks.task_ids():
+        spec = tasks.get_spec(tid)
+        block = R.task_block(spec)
+        assert block["spec_hash"] == spec.hash
+        res = R.new_result(spec, agent="zero", banks={r: "0" * 16 for r in spec.eval_robots}, git_commit=None)
+        R.add_seed(res, 0, {r: {"successes": 1, "episodes": 4} for r in spec.eval_robots})
+        R.finalize(res)
