@@ -1,0 +1,224 @@
+"""Fallen-state banks: generated with the upstream procedure, cached, and hashed.
+
+Generator ``fall-v1`` (uhg-spec §7, ``randomize_fall``): the five pitch targets are drawn
+U[-pi, pi] and clipped to the ctrl range (left and right alike; other actuators hold the reset
+targets); the robot, at its nominal joint pose, is placed with the trunk site at 0.4 m and trunk
+pitch U[-90, 90] deg, zero velocity, and simulated for 2 s. Settled states whose head is already
+within the success band, or that went unstable, are rejected. The bank stores qpos and the full
+ctrl vector. Every candidate is rolled out independently, so a bank is bit-identical when rebuilt
+from the same model, generator, seed and size.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import os
+import zlib
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from mujoco import rollout as mj_rollout
+
+from getup_bench._io import atomic_write_bytes, cache_dir
+from getup_bench.robots.robot import Robot
+from getup_bench.tasks import semantics as sem
+
+GENERATORS = ("fall-v1",)
+DROP_HEIGHT = 0.4
+SETTLE_STEPS = 1000  # 2 s
+_CHUNK_STEPS = 100
+_FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+class BankError(ValueError):
+    """A bank file or request is invalid; the message names the problem and the fix."""
+
+
+@dataclass(eq=False)
+class Bank:
+    robot: str
+    model_hash: str
+    split: str  # "train" | "eval" | "imported"
+    seed: int
+    generator: str
+    qpos: np.ndarray = field(repr=False)
+    ctrl: np.ndarray = field(repr=False)
+
+    def __len__(self) -> int:
+        return int(self.qpos.shape[0])
+
+    @property
+    def hash(self) -> str:
+        h = hashlib.sha256(self.model_hash.encode())
+        h.update(np.ascontiguousarray(self.qpos, dtype=np.float64).tobytes())
+        h.update(np.ascontiguousarray(self.ctrl, dtype=np.float64).tobytes())
+        return h.hexdigest()[:16]
+
+    def to_bytes(self) -> bytes:
+        buf = io.BytesIO()
+        np.savez_compressed(
+            buf,
+            qpos=self.qpos,
+            ctrl=self.ctrl,
+            meta=np.array([self.robot, self.model_hash, self.split, str(self.seed), self.generator]),
+        )
+        return buf.getvalue()
+
+    @classmethod
+    def from_file(cls, path) -> Bank:
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                robot, model_hash, split, seed, generator = (str(x) for x in z["meta"])
+                return cls(robot, model_hash, split, int(seed), generator, z["qpos"], z["ctrl"])
+        except (OSError, KeyError, ValueError) as exc:
+            raise BankError(f"{path}: not a valid bank file ({exc}); delete it to rebuild") from exc
+
+
+def _rng(robot: Robot, seed: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(robot.name.encode())]))
+
+
+def _trunk_offset(robot: Robot) -> np.ndarray:
+    """Trunk-site position in the root frame at the nominal joint pose."""
+    m = robot.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = robot.nominal_qpos
+    d.qpos[:3] = 0.0
+    d.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
+    mujoco.mj_kinematics(m, d)
+    return d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "trunk")].copy()
+
+
+def _candidates(robot: Robot, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Initial (full physics state, ctrl) of ``n`` drop candidates."""
+    m = robot.model
+    lo, hi = robot.pitch_ctrlrange[:, 0], robot.pitch_ctrlrange[:, 1]
+    targets = np.clip(rng.uniform(-np.pi, np.pi, size=(n, 5)), lo, hi)
+    pitch = rng.uniform(-np.pi / 2, np.pi / 2, size=n)
+    ctrl = np.tile(robot.hold_ctrl(), (n, 1))
+    ctrl[:, robot.pitch_actuators[0]] = targets
+    ctrl[:, robot.pitch_actuators[1]] = targets
+    qpos = np.tile(robot.nominal_qpos, (n, 1))
+    half = pitch / 2  # rotation about world y
+    qpos[:, 3:7] = np.stack([np.cos(half), np.zeros(n), np.sin(half), np.zeros(n)], axis=1)
+    o = _trunk_offset(robot)
+    c, s = np.cos(pitch), np.sin(pitch)
+    rotated = np.stack([c * o[0] + s * o[2], np.full(n, o[1]), -s * o[0] + c * o[2]], axis=1)
+    qpos[:, :3] = np.array([0.0, 0.0, DROP_HEIGHT]) - rotated
+    data = mujoco.MjData(m)
+    mujoco.mj_resetData(m, data)
+    base = np.empty(mujoco.mj_stateSize(m, _FULL))
+    mujoco.mj_getState(m, data, base, _FULL)
+    state = np.tile(base, (n, 1))
+    state[:, 1 : 1 + m.nq] = qpos
+    return state, ctrl
+
+
+def _settle(robot: Robot, state: np.ndarray, ctrl: np.ndarray, threads: int):
+    """Simulate candidates for 2 s; returns final states, final sensor blocks, stable mask."""
+    m = robot.model
+    datas = [mujoco.MjData(m) for _ in range(threads)]
+    control = np.repeat(ctrl[:, None, :], _CHUNK_STEPS, axis=1)
+    sensors = None
+    with mj_rollout.Rollout(nthread=threads if threads > 1 else 0) as pool:
+        for _ in range(SETTLE_STEPS // _CHUNK_STEPS):
+            states, sensors = pool.rollout(m, datas, state, control)
+            state = states[:, -1]
+    block = sensors[:, -1, robot.block_start :]
+    expected = SETTLE_STEPS * m.opt.timestep
+    stable = np.isfinite(state).all(axis=1) & (np.abs(state[:, 0] - expected) < 1e-6)
+    return state, block, stable
+
+
+def generate_bank(
+    robot: Robot,
+    size: int,
+    seed: int,
+    split: str = "train",
+    generator: str = "fall-v1",
+    threads: int | None = None,
+    progress: bool = False,
+) -> Bank:
+    """Generate ``size`` fallen states of ``robot`` (deterministic in robot, seed and size)."""
+    if generator not in GENERATORS:
+        raise BankError(f"unknown bank generator {generator!r}; known: {', '.join(GENERATORS)}")
+    threads = threads or int(os.environ.get("GETUP_BENCH_THREADS", 0)) or os.cpu_count() or 1
+    rng = _rng(robot, seed)
+    kept_q, kept_c, have = [], [], 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=size, desc=f"bank {robot.name}/{split}", unit="state")
+    batch = max(64, min(512, size))
+    while have < size:
+        state, ctrl = _candidates(robot, rng, batch)
+        final, block, stable = _settle(robot, state, ctrl, threads)
+        r = sem.Readings.parse(block)
+        standing = sem.in_stand_band(r, robot.nominal_head_height)
+        keep = np.flatnonzero(stable & ~standing)[: size - have]
+        kept_q.append(final[keep, 1 : 1 + robot.nq])
+        kept_c.append(ctrl[keep])
+        have += keep.size
+        if bar is not None:
+            bar.update(keep.size)
+    if bar is not None:
+        bar.close()
+    return Bank(robot.name, robot.model_hash, split, seed, generator, np.concatenate(kept_q), np.concatenate(kept_c))
+
+
+def bank_path(robot: Robot, split: str, seed: int, size: int, generator: str = "fall-v1"):
+    return cache_dir("banks") / f"{robot.name}-{robot.model_hash}-{generator}-{split}-s{seed}-n{size}.npz"
+
+
+def load_or_build(
+    robot: Robot, split: str, seed: int, size: int, generator: str = "fall-v1", progress: bool = False
+) -> Bank:
+    """The cached bank, built (and written atomically) when absent."""
+    path = bank_path(robot, split, seed, size, generator)
+    if path.exists():
+        bank = Bank.from_file(path)
+        if bank.model_hash == robot.model_hash and len(bank) == size:
+            return bank
+    bank = generate_bank(robot, size, seed, split, generator, progress=progress)
+    atomic_write_bytes(path, bank.to_bytes())
+    return bank
+
+
+def bank_summary(robot: Robot, bank: Bank) -> dict:
+    """Shares of prone/supine/side states and the head-height distribution of a bank."""
+    m, d = robot.model, mujoco.MjData(robot.model)
+    sid = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n)  # noqa: E731
+    pitch, heights = [], []
+    for q in bank.qpos:  # offline summary, not a hot path
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        mat = d.site_xmat[sid("trunk")].reshape(1, 3, 3)
+        pitch.append(float(sem.trunk_rpy(mat)[0, 1]))
+        feet = 0.5 * (d.site_xpos[sid("left_foot"), 2] + d.site_xpos[sid("right_foot"), 2])
+        heights.append(float(sem.head_height(np.array([d.site_xpos[sid("head"), 2]]), np.array([feet]))[0]))
+    pitch, heights = np.array(pitch), np.array(heights)
+    above = heights[heights > -10]
+    return {
+        "robot": robot.name,
+        "states": len(bank),
+        "bank_hash": bank.hash,
+        "prone": float(np.mean(pitch > np.deg2rad(30))),
+        "supine": float(np.mean(pitch < -np.deg2rad(30))),
+        "side_or_other": float(np.mean(np.abs(pitch) <= np.deg2rad(30))),
+        "head_below_feet": float(np.mean(heights == -10)),
+        "head_height_p5_p50_p95": [float(x) for x in np.percentile(above, [5, 50, 95])] if above.size else None,
+        "nominal_head_height": robot.nominal_head_height,
+    }
+
+
+def bank_hash(spec, robot: str, split: str = "eval") -> str:
+    """Hash of the installed ``split`` bank of ``robot`` for task ``spec`` (built if absent)."""
+    from getup_bench.tasks.envs import task_banks, task_robots
+
+    robots = [r for r in task_robots(spec, split) if r.name == robot]
+    if not robots:
+        raise BankError(f"{robot!r} is not a {split} robot of {spec.id}")
+    return task_banks(spec, robots, split)[0].hash

@@ -1,0 +1,82 @@
+"""Evaluate a policy on a task's fixed evaluation banks: every bank state exactly once per robot."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from getup_bench.tasks.core import _to_np
+from getup_bench.tasks.envs import make_core, resolve_spec, task_banks, task_robots
+from getup_bench.tasks.spec import TaskSpec
+
+PolicyFn = Callable[[np.ndarray], np.ndarray]  # obs (N, 27) float32 -> actions (N, 5) rad/s
+
+
+def run_episodes(core, policy: PolicyFn, bank_index: np.ndarray, on_step=None) -> dict:
+    """Run one episode per bank state of a single-robot core; returns per-episode arrays."""
+    n = core.backend.num_envs
+    ids = np.arange(n)
+    obs = core.reset(ids, robots=np.zeros(n, dtype=np.int64), bank_index=bank_index)
+    done = np.zeros(n, dtype=bool)
+    success = np.zeros(n, dtype=bool)
+    tts = np.full(n, np.nan)
+    unstable = np.zeros(n, dtype=bool)
+    episode_return = np.zeros(n)
+    for _ in range(core.sem.max_steps):
+        action = np.asarray(policy(_to_np(obs).astype(np.float32)), dtype=np.float64)
+        res = core.step(action)
+        if on_step is not None:
+            on_step(core)
+        live = ~done
+        episode_return[live] += _to_np(res.reward)[live]
+        ended = live & _to_np(res.terminated | res.truncated).astype(bool)
+        success[ended] = _to_np(res.success)[ended]
+        tts[ended] = _to_np(res.time_to_stand)[ended]
+        unstable[ended] = _to_np(res.unstable)[ended]
+        done |= ended
+        obs = res.obs
+        if done.all():
+            break
+    return {"success": success, "time_to_stand": tts, "unstable": unstable, "return": episode_return}
+
+
+def evaluate_policy(
+    policy: PolicyFn,
+    task: str | TaskSpec,
+    robots: list[str] | None = None,
+    episodes: int | None = None,
+    backend: str = "mujoco",
+    device: str | None = None,
+    assets: str | None = None,
+) -> dict[str, dict]:
+    """Deterministic evaluation on the evaluation bank of each eval robot (100 states each in v0).
+
+    Returns ``{robot: {success_rate, successes, episodes, time_to_stand_mean_s, bank_hash}}``.
+    """
+    spec = resolve_spec(task, assets)
+    all_robots = task_robots(spec, "eval")
+    chosen = [r for r in all_robots if robots is None or r.name in robots]
+    if robots is not None and len(chosen) != len(set(robots)):
+        unknown = sorted(set(robots) - {r.name for r in all_robots})
+        raise ValueError(f"robots {unknown} are not evaluation robots of {spec.id}: {spec.eval_robots}")
+    results: dict[str, dict] = {}
+    for robot, bank in zip(chosen, task_banks(spec, chosen, "eval"), strict=True):
+        n = len(bank) if episodes is None else min(episodes, len(bank))
+        _, core = make_core(
+            spec, n, split="eval", backend=backend, device=device, robots=[robot], banks=[bank], seed=0
+        )
+        try:
+            ep = run_episodes(core, policy, np.arange(n))
+        finally:
+            core.backend.close()
+        ok = ep["success"]
+        results[robot.name] = {
+            "success_rate": float(ok.mean()),
+            "successes": int(ok.sum()),
+            "episodes": int(n),
+            "time_to_stand_mean_s": float(np.nanmean(ep["time_to_stand"][ok])) if ok.any() else None,
+            "unstable_episodes": int(ep["unstable"].sum()),
+            "bank_hash": bank.hash,
+        }
+    return results

@@ -1,0 +1,243 @@
+"""The batched get-up task: episode state, resets, domain randomization and one control step.
+
+:class:`GetUpCore` runs on any :class:`~getup_bench.backends.base.Backend` and computes everything
+with the backend's array namespace, so the CPU (numpy) and GPU (torch) paths share one definition.
+The Gymnasium fronts (``getup_bench.tasks.envs``) and the rsl-rl wrapper sit on top of it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from getup_bench.backends.base import Backend
+from getup_bench.eval.banks import Bank
+from getup_bench.robots.robot import PITCH_DOFS, Robot
+from getup_bench.tasks import semantics as sem
+from getup_bench.tasks.spec import DomainRandomization
+
+
+class Sampler:
+    """Uniform draws in the backend's namespace (numpy Generator or torch Generator)."""
+
+    def __init__(self, xp, device: str, seed: int | None):
+        self.xp = xp
+        self.device = device
+        self.torch = xp.__name__.endswith("torch")
+        self.seed(seed)
+
+    def seed(self, seed: int | None) -> None:
+        if self.torch:
+            import torch
+
+            self.gen = torch.Generator(device=self.device)
+            self.gen.manual_seed(int(np.random.SeedSequence(seed).generate_state(1)[0]))
+        else:
+            self.gen = np.random.default_rng(seed)
+
+    def uniform(self, low, high, shape):
+        if self.torch:
+            import torch
+
+            u = torch.rand(shape, generator=self.gen, device=self.device, dtype=torch.float64)
+            return low + (high - low) * u
+        return self.gen.uniform(low, high, size=shape)
+
+    def integers(self, high: int, shape):
+        if self.torch:
+            import torch
+
+            return torch.randint(0, int(high), shape, generator=self.gen, device=self.device)
+        return self.gen.integers(0, high, size=shape)
+
+
+@dataclass
+class StepResult:
+    obs: object
+    reward: object
+    terminated: object
+    truncated: object
+    success: object  # meaningful where terminated | truncated
+    time_to_stand: object  # s, NaN where not standing at the end
+    unstable: object
+
+
+def torso_length(robot: Robot) -> float:
+    """Vertical distance hip-pitch to shoulder-pitch at the nominal pose (scale for CoM offsets)."""
+    m = robot.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = robot.nominal_qpos
+    mujoco.mj_kinematics(m, d)
+    jid = lambda n: m.actuator_trnid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n), 0]  # noqa: E731
+    return float(abs(d.xanchor[jid("left_shoulder_pitch"), 2] - d.xanchor[jid("left_hip_pitch"), 2]))
+
+
+class GetUpCore:
+    """Batched episodes of the v0 get-up task on one backend."""
+
+    def __init__(
+        self,
+        backend: Backend,
+        banks: list[Bank],
+        randomization: DomainRandomization,
+        seed: int | None = None,
+        semantics: sem.SemanticsV0 = sem.V0,
+    ):
+        if len(banks) != len(backend.robots):
+            raise ValueError("one bank per backend robot is required")
+        self.backend = backend
+        self.sem = semantics
+        self.dr = randomization
+        self.randomize = any(
+            getattr(randomization, f) > 0
+            for f in ("mass", "com", "ground_friction", "actuator_friction", "servo_gain")
+        )
+        xp, dev = backend.xp, backend.device
+        self.xp = xp
+        self.sampler = Sampler(xp, dev, seed)
+        n = backend.num_envs
+        f64 = xp.float64
+        self.robots = backend.robots
+        self.robot_names = np.array([r.name for r in self.robots])
+        self.banks = banks
+        self._bank_qpos = [backend.asarray(b.qpos, f64) for b in banks]
+        self._bank_ctrl = [backend.asarray(b.ctrl, f64) for b in banks]
+        lo = np.stack([r.pitch_ctrlrange[:, 0] for r in self.robots])
+        hi = np.stack([r.pitch_ctrlrange[:, 1] for r in self.robots])
+        self._ctrl_lo, self._ctrl_hi = backend.asarray(lo, f64), backend.asarray(hi, f64)
+        self._nominal_h = backend.asarray([r.nominal_head_height for r in self.robots], f64)
+        self._nominal_fields = [backend.default_model_fields(i) for i in range(len(self.robots))]
+        self._torso_len = [torso_length(r) for r in self.robots]
+        zeros = lambda *s: xp.zeros(s, dtype=f64, device=dev) if _is_torch(xp) else np.zeros(s)  # noqa: E731
+        self.ctrl = zeros(n, 5)
+        self.prev_action = zeros(n, 5)
+        self.time_ratio = zeros(n) + 1.0
+        self.imu_offset = zeros(n, 3) if randomization.imu_offset_deg > 0 else None
+        self.steps = xp.zeros(n, dtype=xp.int64, device=dev) if _is_torch(xp) else np.zeros(n, np.int64)
+        self.stand = self.steps > 0
+        self.stand_step = self.steps * 0
+        self.episode_index = self.steps * 0  # per-slot count of finished episodes
+
+    # --- resets -----------------------------------------------------------------------------
+    def robot_of(self, ids):
+        return self.backend.env_robot[ids]
+
+    def reset(self, ids, robots=None, qpos=None, ctrl=None, bank_index=None):
+        """Reset slots ``ids`` and return their observations.
+
+        By default each slot draws its robot (where the backend allows) and a bank state. Give
+        ``robots`` (per slot robot index) and either ``bank_index`` (per slot) or explicit
+        ``qpos``/``ctrl`` (list per slot, robot-specific lengths) to start from chosen states.
+        """
+        xp, be = self.xp, self.backend
+        ids = be.asarray(ids, xp.int64)
+        k = int(ids.shape[0])
+        if k == 0:
+            return None
+        if robots is None:
+            if be.can_switch_robots and len(self.robots) > 1:
+                robots = self.sampler.integers(len(self.robots), (k,))
+            else:
+                robots = self.robot_of(ids)
+        robots = be.asarray(robots, xp.int64)
+        for r in range(len(self.robots)):
+            sel = xp.nonzero(robots == r)[0]
+            if int(sel.shape[0]) == 0:
+                continue
+            rid = ids[sel]
+            if qpos is not None:
+                q = be.asarray(np.stack([qpos[int(j)] for j in _to_np(sel)]), xp.float64)
+                c = be.asarray(np.stack([ctrl[int(j)] for j in _to_np(sel)]), xp.float64)
+            else:
+                if bank_index is None:
+                    idx = self.sampler.integers(self._bank_qpos[r].shape[0], (int(sel.shape[0]),))
+                else:
+                    idx = be.asarray(bank_index, xp.int64)[sel]
+                q, c = self._bank_qpos[r][idx], self._bank_ctrl[r][idx]
+            be.set_state(rid, r, q, c)
+            if self.randomize:
+                be.set_model_fields(rid, r, self._sample_fields(r, int(sel.shape[0])))
+            self.ctrl[rid] = c[:, self.robots[r].pitch_actuators[0]]
+        be.advance(ids, 1)  # upstream takes one physics step after writing the state
+        lo, hi = self.sem.time_ratio_range
+        self.time_ratio[ids] = self.sampler.uniform(lo, hi, (k,))
+        if self.imu_offset is not None:
+            a = np.deg2rad(self.dr.imu_offset_deg)
+            self.imu_offset[ids] = self.sampler.uniform(-a, a, (k, 3))
+        self.prev_action[ids] = 0.0
+        self.steps[ids] = 0
+        self.stand[ids] = False
+        self.stand_step[ids] = 0
+        block = be.read()[ids]
+        now = sem.Readings.parse(block)
+        off = None if self.imu_offset is None else self.imu_offset[ids]
+        return sem.observation(now, now, now.q, self.ctrl[ids], self.prev_action[ids], off, self.sem)
+
+    def _sample_fields(self, r: int, k: int) -> dict:
+        """Domain-randomized model fields for ``k`` slots of robot ``r`` (see DomainRandomization)."""
+        nominal, dr, u = self._nominal_fields[r], self.dr, self.sampler.uniform
+        be, xp = self.backend, self.xp
+        f = {name: be.asarray(np.broadcast_to(v, (k, *v.shape)).copy(), xp.float64) for name, v in nominal.items()}
+        nbody = nominal["body_mass"].shape[0]
+        scale = u(1 - dr.mass, 1 + dr.mass, (k, nbody))
+        f["body_mass"] = f["body_mass"] * scale
+        f["body_inertia"] = f["body_inertia"] * scale[:, :, None]
+        trunk = self.robots[r].trunk_body
+        shift = u(-dr.com, dr.com, (k, 3)) * self._torso_len[r]
+        f["body_ipos"][:, trunk] = f["body_ipos"][:, trunk] + shift
+        f["geom_friction"][:, :, 0] = f["geom_friction"][:, :, 0] * u(
+            1 - dr.ground_friction, 1 + dr.ground_friction, (k, 1)
+        )
+        nv = nominal["dof_damping"].shape[0]
+        fr = u(1 - dr.actuator_friction, 1 + dr.actuator_friction, (k, nv))
+        f["dof_frictionloss"] = f["dof_frictionloss"] * fr
+        f["dof_damping"] = f["dof_damping"] * fr
+        nu = nominal["actuator_gainprm"].shape[0]
+        g = u(1 - dr.servo_gain, 1 + dr.servo_gain, (k, nu))
+        f["actuator_gainprm"][:, :, 0] = f["actuator_gainprm"][:, :, 0] * g
+        f["actuator_biasprm"][:, :, 1] = f["actuator_biasprm"][:, :, 1] * g
+        f["actuator_biasprm"][:, :, 2] = f["actuator_biasprm"][:, :, 2] * g
+        return f
+
+    # --- stepping ---------------------------------------------------------------------------
+    def step(self, action) -> StepResult:
+        xp, s = self.xp, self.sem
+        action = self.backend.asarray(action, xp.float64)
+        if action.shape != self.ctrl.shape:
+            raise ValueError(f"action must have shape {tuple(self.ctrl.shape)} (envs x {len(PITCH_DOFS)})")
+        bad = ~xp.all(xp.isfinite(action), axis=-1)
+        if bool(xp.any(bad)):
+            envs = _to_np(xp.nonzero(bad)[0]).tolist()
+            raise ValueError(f"action is NaN or infinite for envs {envs}; actions must be finite rad/s")
+        action = xp.clip(action, -s.vmax, s.vmax)
+        robot = self.backend.env_robot
+        target = sem.next_ctrl(self.ctrl, action, self.time_ratio, self._ctrl_lo[robot], self._ctrl_hi[robot], s)
+        blocks, ok = self.backend.step(self.ctrl, target, s.substeps, s.taps)
+        delayed, lagged, final = (sem.Readings.parse(blocks[i]) for i in range(3))
+        obs = sem.observation(final, delayed, lagged.q, target, action, self.imu_offset, s)
+        rew = sem.reward(final, action, self.prev_action, s)
+        self.steps += 1
+        ok = self.backend.asarray(ok)
+        terminated = sem.terminated(final, s) | ~ok
+        truncated = (self.steps >= s.max_steps) & ~terminated
+        band = sem.in_stand_band(final, self._nominal_h[robot], s) & ok
+        self.stand_step = xp.where(band & ~self.stand, self.steps, self.stand_step)
+        self.stand = band
+        success = self.stand & ~terminated
+        tts = xp.where(success, self.stand_step * s.control_dt, xp.full_like(rew, float("nan")))
+        # A blown-up slot returns finite zeros; it is terminated and reset by the front.
+        obs = xp.where(ok[:, None], obs, xp.zeros_like(obs))
+        rew = xp.where(ok, rew, xp.zeros_like(rew))
+        self.ctrl = target
+        self.prev_action = action
+        return StepResult(obs, rew, terminated, truncated, success, tts, ~ok)
+
+
+def _is_torch(xp) -> bool:
+    return xp.__name__.endswith("torch")
+
+
+def _to_np(x) -> np.ndarray:
+    return x.cpu().numpy() if hasattr(x, "cpu") else np.asarray(x)

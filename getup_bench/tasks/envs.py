@@ -1,0 +1,246 @@
+"""Gymnasium fronts of the get-up task: a single :class:`GetUpEnv` and a batched :class:`GetUpVectorEnv`.
+
+Both run :class:`~getup_bench.tasks.core.GetUpCore`, so they share every line of task semantics.
+``split="train"`` (default) uses the task's training robots, training bank and domain
+randomization; ``split="eval"`` its evaluation robots and fixed evaluation bank, unrandomized.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import warnings
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+from getup_bench.backends import make_backend
+from getup_bench.eval.banks import Bank, load_or_build
+from getup_bench.robots.robot import Robot
+from getup_bench.tasks import semantics as sem
+from getup_bench.tasks.core import GetUpCore, _to_np
+from getup_bench.tasks.registry import get_spec
+from getup_bench.tasks.spec import NO_RANDOMIZATION, DomainRandomization, TaskSpec
+
+OBSERVATION_SPACE = gym.spaces.Box(-np.inf, np.inf, shape=(sem.OBS_DIM,), dtype=np.float32)
+ACTION_SPACE = gym.spaces.Box(-2 * math.pi, 2 * math.pi, shape=(sem.ACT_DIM,), dtype=np.float32)
+
+
+def resolve_spec(task: str | TaskSpec, assets: str | None = None) -> TaskSpec:
+    spec = get_spec(task) if isinstance(task, str) else task
+    return spec.with_assets(assets) if assets and assets != spec.assets else spec
+
+
+@functools.cache
+def _robot(name: str, assets: str) -> Robot:
+    from getup_bench import robots
+
+    if assets == "builtin":
+        return robots.builtin(name)
+    return robots.load(f"{assets}:{name}")
+
+
+@functools.lru_cache(maxsize=8)
+def _procedural_robots(num: int, seed: int) -> tuple[Robot, ...]:
+    from getup_bench.robots import build_robot, sample_morphology
+
+    rng = np.random.default_rng(seed)
+    return tuple(build_robot(sample_morphology(rng), source="sampled") for _ in range(num))
+
+
+def task_robots(spec: TaskSpec, split: str) -> list[Robot]:
+    """The robots a task trains (``split="train"``) or evaluates (``"eval"``) on."""
+    if split not in ("train", "eval"):
+        raise ValueError(f"split must be 'train' or 'eval', got {split!r}")
+    if split == "train" and spec.procedural is not None:
+        return list(_procedural_robots(spec.procedural.num_morphologies, spec.procedural.seed))
+    names = spec.train_robots if split == "train" else spec.eval_robots
+    return [_robot(n, spec.assets) for n in names]
+
+
+def task_banks(spec: TaskSpec, robots: list[Robot], split: str, progress: bool = False) -> list[Bank]:
+    b = spec.banks
+    if split == "train":
+        size = b.train_size if spec.procedural is None else max(64, b.train_size // 8)
+        return [load_or_build(r, "train", b.train_seed, size, b.generator, progress) for r in robots]
+    return [load_or_build(r, "eval", b.eval_seed, b.eval_size, b.generator, progress) for r in robots]
+
+
+def _randomization(spec: TaskSpec, split: str, randomize: bool | None) -> DomainRandomization:
+    if randomize is False:
+        return NO_RANDOMIZATION
+    if randomize is True:
+        return spec.train_randomization
+    return spec.train_randomization if split == "train" else spec.eval_randomization
+
+
+def make_core(
+    task: str | TaskSpec,
+    num_envs: int,
+    *,
+    split: str = "train",
+    backend: str = "mujoco",
+    device: str | None = None,
+    randomize: bool | None = None,
+    assets: str | None = None,
+    seed: int | None = None,
+    robots: list[Robot] | None = None,
+    banks: list[Bank] | None = None,
+    progress: bool = False,
+) -> tuple[TaskSpec, GetUpCore]:
+    spec = resolve_spec(task, assets)
+    robots = robots if robots is not None else task_robots(spec, split)
+    banks = banks if banks is not None else task_banks(spec, robots, split, progress)
+    be = make_backend(backend, robots, num_envs, device=device)
+    return spec, GetUpCore(be, banks, _randomization(spec, split, randomize), seed=seed)
+
+
+def _explicit_state(core: GetUpCore, state: dict, robot: str | None):
+    """Validate ``options["state"]`` = {"qpos", "ctrl"} for one env; returns (robot index, qpos, ctrl)."""
+    names = list(core.robot_names)
+    if robot is None:
+        if len(names) > 1:
+            raise ValueError(f"options['robot'] is required with options['state'] on a multi-robot task: {names}")
+        robot = names[0]
+    if robot not in names:
+        raise ValueError(f"options['robot']={robot!r} is not one of this env's robots {names}")
+    r = names.index(robot)
+    m = core.robots[r].model
+    try:
+        qpos = np.asarray(state["qpos"], dtype=np.float64).reshape(m.nq)
+        ctrl = np.asarray(state["ctrl"], dtype=np.float64).reshape(m.nu)
+    except (KeyError, ValueError) as exc:
+        raise ValueError(
+            f"options['state'] must be {{'qpos': ({m.nq},), 'ctrl': ({m.nu},)}} for {robot}: {exc}"
+        ) from exc
+    if not (np.isfinite(qpos).all() and np.isfinite(ctrl).all()):
+        raise ValueError("options['state'] contains NaN or infinite values")
+    return r, qpos, ctrl
+
+
+class GetUpEnv(gym.Env):
+    """One get-up episode at a time (Gymnasium API). Episodes end by termination or after 5 s."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(self, task_id: str | TaskSpec = "GetUp-Wolfgang-v0", render_mode: str | None = None, **kwargs):
+        self.spec_task, self.core = make_core(task_id, 1, **kwargs)
+        self.task_id = self.spec_task.id
+        self.observation_space = OBSERVATION_SPACE
+        self.action_space = ACTION_SPACE
+        self.render_mode = render_mode
+        self._renderer = None
+        self._started = False
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self.core.sampler.seed(seed)
+        options = options or {}
+        if "state" in options:
+            r, qpos, ctrl = _explicit_state(self.core, options["state"], options.get("robot"))
+            obs = self.core.reset([0], robots=[r], qpos=[qpos], ctrl=[ctrl])
+        elif options.get("robot") is not None:
+            names = list(self.core.robot_names)
+            if options["robot"] not in names:
+                raise ValueError(f"options['robot']={options['robot']!r} is not one of {names}")
+            obs = self.core.reset([0], robots=[names.index(options["robot"])])
+        else:
+            obs = self.core.reset([0])
+        self._started = True
+        return _to_np(obs)[0], {"robot": self._robot_name()}
+
+    def _robot_name(self) -> str:
+        return str(self.core.robot_names[int(_to_np(self.core.backend.env_robot)[0])])
+
+    def step(self, action):
+        if not self._started:
+            raise gym.error.ResetNeeded("call reset() before step()")
+        res = self.core.step(np.asarray(action, dtype=np.float64).reshape(1, sem.ACT_DIM))
+        term, trunc = bool(_to_np(res.terminated)[0]), bool(_to_np(res.truncated)[0])
+        info: dict[str, Any] = {"robot": self._robot_name()}
+        if term or trunc:
+            info["is_success"] = bool(_to_np(res.success)[0])
+            info["time_to_stand"] = float(_to_np(res.time_to_stand)[0])
+            info["unstable"] = bool(_to_np(res.unstable)[0])
+            self._started = False
+        return _to_np(res.obs)[0], float(_to_np(res.reward)[0]), term, trunc, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from getup_bench.robots.render import render_frame
+
+        robot = self.core.robots[int(_to_np(self.core.backend.env_robot)[0])]
+        self._renderer, frame = render_frame(robot, self.core.backend.get_qpos(0), self._renderer)
+        return frame
+
+    def close(self):
+        self.core.backend.close()
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+class GetUpVectorEnv(VectorEnv):
+    """``num_envs`` get-up episodes stepped together; finished envs reset in the same step.
+
+    ``infos`` holds per-env arrays: ``robot`` (the robot of the step's episode), and where an episode ended (mask
+    ``_final_obs``): ``final_obs``, ``is_success``, ``time_to_stand``, ``unstable``.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+
+    def __init__(self, task_id: str | TaskSpec = "GetUp-Wolfgang-v0", num_envs: int = 16, **kwargs):
+        self.spec_task, self.core = make_core(task_id, num_envs, **kwargs)
+        self.task_id = self.spec_task.id
+        self.num_envs = num_envs
+        self.single_observation_space = OBSERVATION_SPACE
+        self.single_action_space = ACTION_SPACE
+        self.observation_space = gym.vector.utils.batch_space(OBSERVATION_SPACE, num_envs)
+        self.action_space = gym.vector.utils.batch_space(ACTION_SPACE, num_envs)
+        self._all = np.arange(num_envs)
+        self._obs = None
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is not None:
+            self.core.sampler.seed(seed)
+        options = options or {}
+        if "state" in options:
+            warnings.warn("options['state'] on a vector env resets every env to that state", stacklevel=2)
+            r, qpos, ctrl = _explicit_state(self.core, options["state"], options.get("robot"))
+            n = self.num_envs
+            obs = self.core.reset(self._all, robots=[r] * n, qpos=[qpos] * n, ctrl=[ctrl] * n)
+        else:
+            obs = self.core.reset(self._all)
+        self._obs = obs
+        return obs, {"robot": self._robot_names()}
+
+    def _robot_names(self) -> np.ndarray:
+        return self.core.robot_names[_to_np(self.core.backend.env_robot)]
+
+    def step(self, actions):
+        res = self.core.step(actions)
+        done = res.terminated | res.truncated
+        obs = res.obs
+        infos: dict[str, Any] = {"robot": self._robot_names()}
+        done_np = _to_np(done).astype(bool)
+        if done_np.any():
+            infos["final_obs"] = _to_np(obs).copy()
+            infos["_final_obs"] = done_np
+            infos["is_success"] = _to_np(res.success).astype(bool) & done_np
+            infos["_is_success"] = done_np
+            infos["time_to_stand"] = np.where(done_np, _to_np(res.time_to_stand), np.nan)
+            infos["_time_to_stand"] = done_np
+            infos["unstable"] = _to_np(res.unstable).astype(bool) & done_np
+            ids = np.flatnonzero(done_np)
+            fresh = self.core.reset(ids)
+            obs = obs.clone() if hasattr(obs, "clone") else obs.copy()
+            obs[self.core.backend.asarray(ids)] = fresh
+        self._obs = obs
+        return obs, res.reward, res.terminated, res.truncated, infos
+
+    def close_extras(self, **kwargs):
+        self.core.backend.close()
