@@ -10,11 +10,15 @@ from getup_bench.robots.robot import Robot
 BACKENDS = ("mujoco", "warp")
 
 
-def make_backend(name: str, robots: Sequence[Robot], num_envs: int, device: str | None = None, **kwargs) -> Backend:
+def make_backend(
+    name: str, robots: Sequence[Robot], num_envs: int, device: str | None = None, **kwargs
+) -> Backend:
     """Create backend ``name`` for ``num_envs`` slots over ``robots``."""
     if name in ("mujoco", "cpu"):
         if device not in (None, "cpu"):
-            raise ValueError(f"the mujoco backend runs on the CPU; got device={device!r} (use backend='warp')")
+            raise ValueError(
+                f"the mujoco backend runs on the CPU; got device={device!r} (use backend='warp')"
+            )
         from getup_bench.backends.mujoco_cpu import MujocoCPUBackend
 
         return MujocoCPUBackend(robots, num_envs, **kwargs)

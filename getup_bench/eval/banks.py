@@ -166,7 +166,9 @@ def generate_bank(
             bar.update(keep.size)
     if bar is not None:
         bar.close()
-    return Bank(robot.name, robot.model_hash, split, seed, generator, np.concatenate(kept_q), np.concatenate(kept_c))
+    return Bank(
+        robot.name, robot.model_hash, split, seed, generator, np.concatenate(kept_q), np.concatenate(kept_c)
+    )
 
 
 def bank_path(robot: Robot, split: str, seed: int, size: int, generator: str = "fall-v1"):
@@ -209,7 +211,9 @@ def bank_summary(robot: Robot, bank: Bank) -> dict:
         "supine": float(np.mean(pitch < -np.deg2rad(30))),
         "side_or_other": float(np.mean(np.abs(pitch) <= np.deg2rad(30))),
         "head_below_feet": float(np.mean(heights == -10)),
-        "head_height_p5_p50_p95": [float(x) for x in np.percentile(above, [5, 50, 95])] if above.size else None,
+        "head_height_p5_p50_p95": [float(x) for x in np.percentile(above, [5, 50, 95])]
+        if above.size
+        else None,
         "nominal_head_height": robot.nominal_head_height,
     }
 

@@ -179,7 +179,10 @@ class GetUpCore:
         """Domain-randomized model fields for ``k`` slots of robot ``r`` (see DomainRandomization)."""
         nominal, dr, u = self._nominal_fields[r], self.dr, self.sampler.uniform
         be, xp = self.backend, self.xp
-        f = {name: be.asarray(np.broadcast_to(v, (k, *v.shape)).copy(), xp.float64) for name, v in nominal.items()}
+        f = {
+            name: be.asarray(np.broadcast_to(v, (k, *v.shape)).copy(), xp.float64)
+            for name, v in nominal.items()
+        }
         nbody = nominal["body_mass"].shape[0]
         scale = u(1 - dr.mass, 1 + dr.mass, (k, nbody))
         f["body_mass"] = f["body_mass"] * scale
@@ -213,7 +216,9 @@ class GetUpCore:
             raise ValueError(f"action is NaN or infinite for envs {envs}; actions must be finite rad/s")
         action = xp.clip(action, -s.vmax, s.vmax)
         robot = self.backend.env_robot
-        target = sem.next_ctrl(self.ctrl, action, self.time_ratio, self._ctrl_lo[robot], self._ctrl_hi[robot], s)
+        target = sem.next_ctrl(
+            self.ctrl, action, self.time_ratio, self._ctrl_lo[robot], self._ctrl_hi[robot], s
+        )
         blocks, ok = self.backend.step(self.ctrl, target, s.substeps, s.taps)
         delayed, lagged, final = (sem.Readings.parse(blocks[i]) for i in range(3))
         obs = sem.observation(final, delayed, lagged.q, target, action, self.imu_offset, s)

@@ -102,7 +102,9 @@ def _explicit_state(core: GetUpCore, state: dict, robot: str | None):
     names = list(core.robot_names)
     if robot is None:
         if len(names) > 1:
-            raise ValueError(f"options['robot'] is required with options['state'] on a multi-robot task: {names}")
+            raise ValueError(
+                f"options['robot'] is required with options['state'] on a multi-robot task: {names}"
+            )
         robot = names[0]
     if robot not in names:
         raise ValueError(f"options['robot']={robot!r} is not one of this env's robots {names}")
@@ -125,7 +127,9 @@ class GetUpEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
-    def __init__(self, task_id: str | TaskSpec = "GetUp-Wolfgang-v0", render_mode: str | None = None, **kwargs):
+    def __init__(
+        self, task_id: str | TaskSpec = "GetUp-Wolfgang-v0", render_mode: str | None = None, **kwargs
+    ):
         self.spec_task, self.core = make_core(task_id, 1, **kwargs)
         self.task_id = self.spec_task.id
         self.observation_space = OBSERVATION_SPACE
