@@ -60,10 +60,14 @@ def task_robots(spec: TaskSpec, split: str) -> list[Robot]:
     return [_robot(n, spec.assets) for n in names]
 
 
-def task_banks(spec: TaskSpec, robots: list[Robot], split: str, progress: bool = False) -> list[Bank]:
+def task_banks(
+    spec: TaskSpec, robots: list[Robot], split: str, progress: bool = False, train_size: int | None = None
+) -> list[Bank]:
+    """Each robot's bank (cached). ``train_size`` overrides the training-bank size (quick tests)."""
     b = spec.banks
     if split == "train":
         size = b.train_size if spec.procedural is None else max(64, b.train_size // 8)
+        size = train_size or size
         return [load_or_build(r, "train", b.train_seed, size, b.generator, progress) for r in robots]
     return [load_or_build(r, "eval", b.eval_seed, b.eval_size, b.generator, progress) for r in robots]
 
@@ -88,11 +92,14 @@ def make_core(
     seed: int | None = None,
     robots: list[Robot] | None = None,
     banks: list[Bank] | None = None,
+    train_bank_size: int | None = None,
     progress: bool = False,
 ) -> tuple[TaskSpec, GetUpCore]:
+    """Build the batched task core (robots, banks, backend) of ``task`` for ``split``."""
     spec = resolve_spec(task, assets)
     robots = robots if robots is not None else task_robots(spec, split)
-    banks = banks if banks is not None else task_banks(spec, robots, split, progress)
+    if banks is None:
+        banks = task_banks(spec, robots, split, progress, train_size=train_bank_size)
     be = make_backend(backend, robots, num_envs, device=device)
     return spec, GetUpCore(be, banks, _randomization(spec, split, randomize), seed=seed)
 
