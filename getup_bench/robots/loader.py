@@ -56,6 +56,7 @@ UHG_PLACEHOLDER_BOXES: dict[
 FETCH_HINT = (
     "install the complete upstream asset set with `getup-bench assets fetch uhg` "
     "(or `--from PATH` for a local copy), or load with primitive_substitutes=True "
+    "(CLI: --primitive-substitutes) "
     "to replace each missing mesh by a box"
 )
 
@@ -440,9 +441,12 @@ def _geom_lowest_z(model: mujoco.MjModel, data: mujoco.MjData, g: int) -> float:
     return z - float(np.abs(rz) @ model.geom_aabb[g, 3:])
 
 
-def robot_geoms(model: mujoco.MjModel) -> np.ndarray:
-    """Ids of the geoms attached to bodies other than the world."""
-    return np.flatnonzero(model.geom_bodyid > 0)
+def robot_geoms(model: mujoco.MjModel, colliding: bool = False) -> np.ndarray:
+    """Ids of the geoms attached to bodies other than the world (only those that collide, if asked)."""
+    mask = model.geom_bodyid > 0
+    if colliding:
+        mask &= (model.geom_contype | model.geom_conaffinity) != 0
+    return np.flatnonzero(mask)
 
 
 def standing_qpos(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
@@ -452,7 +456,9 @@ def standing_qpos(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
     data = mujoco.MjData(model)
     data.qpos[:] = qpos
     mujoco.mj_kinematics(model, data)
-    geoms = robot_geoms(model)
+    geoms = robot_geoms(model, colliding=True)
+    if geoms.size == 0:
+        geoms = robot_geoms(model)
     if geoms.size == 0:
         return qpos
     low = min(_geom_lowest_z(model, data, g) for g in geoms)
