@@ -1,0 +1,53 @@
+"""``getup-bench leaderboard [TASK|FAMILY]``, ``leaderboard render``, ``leaderboard import-paper``."""
+
+from __future__ import annotations
+
+import argparse
+
+from getup_bench.cli import CliError
+
+
+def run(args: argparse.Namespace) -> int:
+    from getup_bench.leaderboard import store
+
+    directory = args.leaderboards or store.default_dir()
+    try:
+        if args.target == "render":
+            from getup_bench.leaderboard.render import render_all
+
+            paths = render_all(directory, out=args.out, source=args.source)
+            print("\n".join(f"wrote {p}" for p in paths.values()))
+        elif args.target == "import-paper":
+            from getup_bench.leaderboard.paper import import_paper
+            from getup_bench.leaderboard.render import render_all
+
+            counts = import_paper(directory, args.paper)
+            render_all(directory, out=args.out, source=args.source)
+            print(", ".join(f"{f}: {n} reported" for f, n in counts.items()) + f" (in {directory})")
+        else:
+            from getup_bench.leaderboard.tables import table
+
+            print(table(directory, args.target, args.format))
+    except store.LeaderboardError as exc:
+        raise CliError(str(exc)) from None
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "leaderboard",
+        help="show ranked leaderboards; `leaderboard render` / `leaderboard import-paper`",
+        description="`leaderboard [TASK|FAMILY]` prints ranked tables; `leaderboard render` writes README.md "
+        "and plots; `leaderboard import-paper` regenerates the paper's reported rows.",
+    )
+    p.add_argument("target", nargs="?", help="task id, family (specialist|loo|scale|all|procedural), "
+                   "or the action `render` / `import-paper`")  # fmt: skip
+    p.add_argument("--format", choices=["text", "markdown", "json"], default="text")
+    p.add_argument("--leaderboards", help="leaderboard folder (default: the repository's leaderboards/)")
+    p.add_argument(
+        "--out", help="render: output folder for README.md and plots (default: the leaderboard folder)"
+    )
+    p.add_argument("--source", choices=["reported", "submitted", "verified", "any"], default="reported",
+                   help="render: which entries the plots show (best-ranked per task)")  # fmt: skip
+    p.add_argument("--paper", help="import-paper: path of paper-results.json (default: ../shared/reference/)")
+    p.set_defaults(func=run)

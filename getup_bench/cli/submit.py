@@ -1,0 +1,36 @@
+"""``getup-bench submit RESULT.json``: validate a result and merge it into the leaderboards."""
+
+from __future__ import annotations
+
+import argparse
+import getpass
+
+from getup_bench.cli import CliError
+
+
+def run(args: argparse.Namespace) -> int:
+    from getup_bench.leaderboard import store
+    from getup_bench.leaderboard.submit import SubmissionError, submit
+
+    directory = args.leaderboards or store.default_dir()
+    try:
+        sub = submit(
+            args.result, directory, name=args.name or getpass.getuser(), url=args.url, policy_path=args.policy,
+            policy_seed=args.policy_seed, render=not args.no_render,
+        )  # fmt: skip
+    except (SubmissionError, store.LeaderboardError) as exc:
+        raise CliError(f"submission refused: {exc}") from None
+    print(f"submitted {sub.entry_id} to {sub.board} ({sub.task}, rank {sub.rank})")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("submit", help="validate a result file and add it to the leaderboards")
+    p.add_argument("result", help="result JSON (from `getup-bench run`)")
+    p.add_argument("--name", help="submitter name (default: your user name)")
+    p.add_argument("--url", help="http(s) link to the method / code")
+    p.add_argument("--policy", help="ONNX policy ([N,27] float32 -> [N,5]) so the entry can be verified")
+    p.add_argument("--policy-seed", type=int, help="which seed of the result the ONNX policy is")
+    p.add_argument("--leaderboards", help="leaderboard folder (default: the repository's leaderboards/)")
+    p.add_argument("--no-render", action="store_true", help="do not regenerate README.md and plots")
+    p.set_defaults(func=run)

@@ -1,0 +1,112 @@
+"""Safe loading of submitted ONNX policies: size cap, no external data, standard ops, [N,27] -> [N,5].
+
+ONNX files are protobuf data (no pickles, no code); custom-op domains, functions and external
+tensor files are refused so nothing outside the file is ever loaded.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+OBS_DIM = 27
+ACT_DIM = 5
+MAX_ONNX_BYTES = 50 * 1024 * 1024
+ALLOWED_DOMAINS = {"", "ai.onnx"}
+
+
+class PolicyError(ValueError):
+    """An ONNX policy that is too large, malformed, or has the wrong interface."""
+
+
+def read_onnx_bytes(path: str | Path, max_bytes: int = MAX_ONNX_BYTES) -> bytes:
+    path = Path(path)
+    if not path.is_file():
+        raise PolicyError(f"ONNX policy not found: {path}")
+    size = path.stat().st_size
+    if size > max_bytes:
+        raise PolicyError(f"ONNX policy {path} is {size} bytes; the limit is {max_bytes} bytes")
+    with path.open("rb") as f:
+        data = f.read(max_bytes + 1)
+    if len(data) > max_bytes:
+        raise PolicyError(f"ONNX policy {path} is larger than the limit of {max_bytes} bytes")
+    return data
+
+
+def _dims(value_info) -> list[int | str | None]:
+    t = value_info.type.tensor_type
+    if not t.HasField("shape"):
+        return []
+    return [d.dim_value if d.HasField("dim_value") else (d.dim_param or None) for d in t.shape.dim]
+
+
+def check_onnx(data: bytes) -> None:
+    """Raise :class:`PolicyError` unless ``data`` is a self-contained float32 ``[N,27] -> [N,5]`` model."""
+    import onnx
+    from onnx import TensorProto
+
+    try:
+        model = onnx.load_from_string(data)
+    except Exception as exc:  # protobuf DecodeError and friends
+        raise PolicyError(f"not an ONNX model ({type(exc).__name__}: {exc})") from None
+    try:
+        onnx.checker.check_model(model)
+    except onnx.checker.ValidationError as exc:
+        raise PolicyError(f"ONNX model fails onnx.checker: {str(exc)[:500]}") from None
+    g = model.graph
+    if model.functions:
+        raise PolicyError("ONNX model defines local functions; only standard operators are accepted")
+    bad = sorted({n.domain for n in g.node if n.domain not in ALLOWED_DOMAINS})
+    if bad:
+        raise PolicyError(
+            f"ONNX model uses custom operator domains {bad}; only standard ONNX ops are accepted"
+        )
+    for t in g.initializer:
+        if t.data_location == TensorProto.EXTERNAL:
+            raise PolicyError("ONNX model references external tensor data; submit a self-contained file")
+    inputs = [i for i in g.input if i.name not in {t.name for t in g.initializer}]
+    if len(inputs) != 1:
+        raise PolicyError(f"ONNX policy must have exactly one input (observations), has {len(inputs)}")
+    if len(g.output) < 1:
+        raise PolicyError("ONNX policy has no output")
+    for what, vi, dim in (("input", inputs[0], OBS_DIM), ("output", g.output[0], ACT_DIM)):
+        if vi.type.tensor_type.elem_type != TensorProto.FLOAT:
+            raise PolicyError(f"ONNX policy {what} {vi.name!r} must be float32")
+        dims = _dims(vi)
+        if len(dims) != 2 or dims[1] != dim or (isinstance(dims[0], int) and dims[0] not in (0, 1)):
+            shown = [d if d is not None else "?" for d in dims]
+            raise PolicyError(f"ONNX policy {what} {vi.name!r} has shape {shown}; expected [N, {dim}]")
+
+
+def load_policy(data: bytes) -> Callable[[np.ndarray], np.ndarray]:
+    """A ``policy_fn(obs[N,27]) -> actions[N,5]`` running the checked model on onnxruntime (CPU)."""
+    import onnxruntime as ort
+
+    check_onnx(data)
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = 1
+    opts.inter_op_num_threads = 1
+    sess = ort.InferenceSession(data, sess_options=opts, providers=["CPUExecutionProvider"])
+    in_name = sess.get_inputs()[0].name
+    out_name = sess.get_outputs()[0].name
+    fixed_batch = sess.get_inputs()[0].shape[0] == 1
+
+    def policy_fn(obs: np.ndarray) -> np.ndarray:
+        x = np.ascontiguousarray(obs, dtype=np.float32).reshape(-1, OBS_DIM)
+        if fixed_batch:
+            return np.concatenate([sess.run([out_name], {in_name: x[i : i + 1]})[0] for i in range(len(x))])
+        return np.asarray(sess.run([out_name], {in_name: x})[0], dtype=np.float32)
+
+    probe = policy_fn(np.zeros((2, OBS_DIM), np.float32))
+    if probe.shape != (2, ACT_DIM) or not np.all(np.isfinite(probe)):
+        raise PolicyError(
+            f"ONNX policy maps a [2, {OBS_DIM}] batch to shape {probe.shape}; expected (2, {ACT_DIM})"
+        )
+    return policy_fn
+
+
+def sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()

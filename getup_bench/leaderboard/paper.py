@@ -1,0 +1,146 @@
+"""Import the paper's per-seed results (paper-results.json) as ``reported`` leaderboard rows."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from getup_bench.leaderboard import store
+from getup_bench.leaderboard.naming import ROBOTS, SCALING_KEYS, loo_task, scale_task, specialist_task
+from getup_bench.results import SCHEMA_VERSION, ResultError, summarize_result, validate_result, wiring
+
+UPSTREAM = "utra-robosoccer/unified-humanoid-getup@2d64e11 (v1.0.0)"
+SUBMITTER = {
+    "name": "UHG paper (RoboCup 2025)",
+    "url": "https://github.com/utra-robosoccer/unified-humanoid-getup",
+}
+NOTE = (
+    "Reported by the paper and imported from its per-seed CSVs. These policies ran on the upstream "
+    "environment (its own observation/reward semantics, and evaluation states drawn from the training "
+    "cache rather than getup-bench's held-out fallen-state banks), so spec_hash and bank hashes are null. "
+    "A reference row: not directly comparable with submitted rows."
+)
+# uhg-spec.md §12: SBX CrossQ hyperparameters of the paper runs.
+PAPER_HYPERPARAMETERS: dict[str, Any] = {
+    "algorithm": "SBX CrossQ via rl_zoo3",
+    "n_timesteps": 600_000,
+    "n_envs": 16,
+    "learning_rate": 1e-3,
+    "batch_size": 256,
+    "buffer_size": 1_000_000,
+    "gamma": 0.99,
+    "learning_starts": 100_000,
+    "train_freq": 4,
+    "gradient_steps": 512,
+    "policy_delay": 3,
+    "ent_coef": "auto",
+    "net_arch": [512, 512, 256],
+    "batch_renorm": True,
+    "adam_b1": 0.5,
+    "eval_episodes_per_robot": 100,
+}
+SEMANTICS = "uhg-upstream"
+ASSETS = "uhg"
+PAPER_KEYS = ("mean", "std", "sem", "ci95_bca", "welch_t_vs_specialist", "welch_p_vs_specialist",
+              "welch_t_vs_wolfgang_specialist", "welch_p_vs_wolfgang_specialist")  # fmt: skip
+
+
+def default_paper_path() -> Path:
+    return Path(__file__).resolve().parents[3] / "shared" / "reference" / "paper-results.json"
+
+
+def _reported_result(task_id: str, cells: dict[str, dict[str, Any]], source: str) -> dict[str, Any]:
+    """A reported result from ``{robot: paper cell}`` (per_seed in percent, 100 episodes each)."""
+    spec = wiring.get_task_spec(task_id)
+    n = {len(c["per_seed"]) for c in cells.values()}
+    if len(n) != 1:
+        raise ResultError(f"{task_id}: robots have different numbers of seeds {sorted(n)}")
+    seeds = []
+    for i in range(n.pop()):
+        per_robot = {}
+        for robot, cell in cells.items():
+            pct = float(cell["per_seed"][i])
+            if abs(pct - round(pct)) > 1e-9:
+                raise ResultError(f"{task_id}/{robot}: per-seed value {pct} is not k/100 episodes")
+            per_robot[robot] = {
+                "success_rate": round(pct) / 100, "successes": round(pct), "episodes": 100,
+                "time_to_stand_mean_s": None,
+            }  # fmt: skip
+        seeds.append({"seed": None, "env_steps": PAPER_HYPERPARAMETERS["n_timesteps"], "wall_time_s": None,
+                      "per_robot": per_robot})  # fmt: skip
+    obj: dict[str, Any] = {
+        "schema_version": SCHEMA_VERSION,
+        "task": {
+            "id": spec.id,
+            "spec_hash": None,
+            "family": spec.family,
+            "semantics": SEMANTICS,
+            "assets": ASSETS,
+            "train_robots": list(spec.train_robots),
+            "eval_robots": list(spec.eval_robots),
+            "zero_shot_robots": list(spec.zero_shot_robots),
+        },
+        "banks": {r: None for r in cells},
+        "agent": {"name": "crossq", "preset": "uhg-paper", "hyperparameters": dict(PAPER_HYPERPARAMETERS)},
+        "backend": "upstream-mujoco",
+        "device": None,
+        "versions": {"sbx_rl": "0.18.0"},
+        "git_commit": None,
+        "created": None,
+        "seeds": seeds,
+        "summary": {},
+        "reported": {
+            "source": source,
+            "note": NOTE,
+            "upstream": UPSTREAM,
+            "paper_values_percent": {r: {k: c[k] for k in PAPER_KEYS if k in c} for r, c in cells.items()},
+        },
+    }
+    summarize_result(obj)
+    validate_result(obj)
+    return obj
+
+
+def paper_results(paper: dict[str, Any]) -> list[dict[str, Any]]:
+    """Every reported result: 7 specialists, 7 LOO rows, 2 x (6 scaling points + diverse-3)."""
+    src = "shared/reference/paper-results.json"
+    out = []
+    for r in ROBOTS:
+        out.append(_reported_result(specialist_task(r), {r: paper["specialist"][r]},
+                                    f"{src}: specialist.{r} (analysis/special.csv)"))  # fmt: skip
+    for held in ROBOTS:
+        out.append(_reported_result(loo_task(held), {t: paper["loo"][held][t] for t in ROBOTS},
+                                    f"{src}: loo.{held} (analysis/loo.csv)"))  # fmt: skip
+    for target, key, csv in (("wolfgang", "scaling_wolfgang_test", "s3_bb.csv"),
+                             ("sigmaban", "scaling_sigmaban_test", "s3.csv")):  # fmt: skip
+        curve = paper[key]
+        columns = dict(zip(SCALING_KEYS, ("1", "2", "3", "5", "6", "7"), strict=True)) | {"Diverse3": "4"}
+        for k, col in columns.items():
+            out.append(_reported_result(scale_task(target, k), {target: curve[col]},
+                                        f"{src}: {key}.{col} (analysis/{csv} column {col})"))  # fmt: skip
+    return out
+
+
+def import_paper(directory: str | os.PathLike, paper_path: str | os.PathLike | None = None) -> dict[str, int]:
+    """Replace the ``reported`` entries of every leaderboard with the paper's; keep all others.
+
+    Returns the number of reported entries written per family file.
+    """
+    path = Path(paper_path) if paper_path else default_paper_path()
+    if not path.exists():
+        raise store.LeaderboardError(f"paper results not found at {path}")
+    entries = [
+        store.make_entry(res, status="reported", submitter=SUBMITTER, submitted=None)
+        for res in paper_results(json.loads(path.read_text()))
+    ]
+    counts: dict[str, int] = {}
+    with store.locked(directory):
+        for family in store.FAMILY_FILES:
+            board = store.load_board(directory, family)
+            mine = [e for e in entries if e["task"]["family"] == family]
+            board["entries"] = [e for e in board["entries"] if e["status"] != "reported"] + mine
+            store.save_board(directory, board)
+            counts[family] = len(mine)
+    return counts

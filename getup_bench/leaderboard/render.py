@@ -1,0 +1,250 @@
+"""Rendered views: ``README.md`` tables and matplotlib plots (LOO heat-map, scaling, specialist vs shared)."""
+
+from __future__ import annotations
+
+import io
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from getup_bench._io import atomic_write_bytes, atomic_write_text
+from getup_bench.eval.stats import welch
+from getup_bench.leaderboard import store, tables
+from getup_bench.leaderboard.naming import (
+    ROBOTS,
+    SCALING_KEYS,
+    SCALING_TARGETS,
+    SHARED_TASK,
+    loo_task,
+    scale_task,
+    specialist_task,
+    token,
+)
+from getup_bench.results import result_schema, seed_rates
+
+PLOTS = {"loo": "loo_heatmap.png", "scaling": "scaling.png", "shared": "specialist_vs_shared.png"}
+SOURCES = ("reported", "submitted", "verified", "any")
+
+
+def pick(entries: list[dict[str, Any]], source: str = "reported") -> dict[str, dict[str, Any]]:
+    """One entry per task id: the best-ranked one whose status matches ``source``."""
+    if source not in SOURCES:
+        raise ValueError(f"source must be one of {SOURCES}")
+    out: dict[str, dict[str, Any]] = {}
+    for e in sorted(entries, key=lambda e: e["rank"]):
+        if source in ("any", e["status"]) or (source == "submitted" and e["status"] == "verified"):
+            out.setdefault(e["task"]["id"], e)
+    return out
+
+
+def _stat(entry: dict[str, Any] | None, robot: str) -> tuple[float, float, float]:
+    if entry is None or robot not in entry["summary"]:
+        return (np.nan, np.nan, np.nan)
+    row = entry["summary"][robot]
+    lo, hi = row["ci95"] if row["ci95"] else (row["mean"], row["mean"])
+    return 100 * row["mean"], 100 * lo, 100 * hi
+
+
+def _p(entry: dict[str, Any] | None, ref: dict[str, Any] | None, robot: str) -> float | None:
+    if entry is None or ref is None or robot not in entry["summary"] or robot not in ref["summary"]:
+        return None
+    return welch(seed_rates(entry, robot), seed_rates(ref, robot)).p
+
+
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight", metadata={"Software": None})
+    return buf.getvalue()
+
+
+def plot_loo(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
+    """Rows = held-out robot, columns = evaluated robot; diagonal (zero-shot) boxed; † p<0.05 vs specialist."""
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    n = len(ROBOTS)
+    m = np.full((n, n), np.nan)
+    fig, ax = plt.subplots(figsize=(7.6, 6.4))
+    for i, held in enumerate(ROBOTS):
+        for j, robot in enumerate(ROBOTS):
+            m[i, j] = _stat(chosen.get(loo_task(held)), robot)[0]
+    cmap = plt.get_cmap("viridis").copy()
+    cmap.set_bad("#dddddd")
+    im = ax.imshow(np.ma.masked_invalid(m), cmap=cmap, vmin=0, vmax=100)
+    for i, held in enumerate(ROBOTS):
+        entry = chosen.get(loo_task(held))
+        for j, robot in enumerate(ROBOTS):
+            if np.isnan(m[i, j]):
+                ax.text(j, i, "n/a", ha="center", va="center", fontsize=8, color="#666666")
+                continue
+            p = _p(entry, chosen.get(specialist_task(robot)), robot)
+            mark = "†" if p is not None and p < 0.05 else ""
+            ax.text(j, i, f"{m[i, j]:.1f}{mark}", ha="center", va="center", fontsize=9,
+                    color="white" if m[i, j] < 60 else "black")  # fmt: skip
+        ax.add_patch(Rectangle((i - 0.5, i - 0.5), 1, 1, fill=False, edgecolor="red", linewidth=2.5))
+    labels = [token(r) for r in ROBOTS]
+    ax.set_xticks(range(n), labels, rotation=30, ha="right")
+    ax.set_yticks(range(n), labels)
+    ax.set_xlabel("evaluated on")
+    ax.set_ylabel("held out of training")
+    ax.set_title(
+        f"{title}\nLeave-one-out success % (red box = zero-shot; † Welch p<0.05 vs specialist)", fontsize=10
+    )
+    fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04, label="success %")
+    data = _png(fig)
+    plt.close(fig)
+    return data
+
+
+def plot_scaling(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
+    """Zero-shot success on the target vs number of training morphologies, with 95 % CI bands."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(SCALING_TARGETS), figsize=(11, 4.2), sharey=True)
+    for ax, target in zip(axes, SCALING_TARGETS, strict=True):
+        ks = np.arange(1, len(SCALING_KEYS) + 1)
+        stats = np.array([_stat(chosen.get(scale_task(target, k)), target) for k in SCALING_KEYS])
+        ax.plot(ks, stats[:, 0], "o-", color="C0", label="k training morphologies")
+        ax.fill_between(ks, stats[:, 1], stats[:, 2], color="C0", alpha=0.25, label="95% CI")
+        d = _stat(chosen.get(scale_task(target, "Diverse3")), target)
+        if not np.isnan(d[0]):
+            ax.errorbar([3], [d[0]], yerr=[[d[0] - d[1]], [d[2] - d[0]]], fmt="s", color="red", capsize=4,
+                        label="diverse 3 (Bez1+Bez3+NUgus)")  # fmt: skip
+        s = _stat(chosen.get(specialist_task(target)), target)
+        if not np.isnan(s[0]):
+            ax.axhline(s[0], color="gray", linestyle="--", label=f"{token(target)} specialist")
+            ax.axhspan(s[1], s[2], color="gray", alpha=0.12)
+        if np.all(np.isnan(stats[:, 0])) and np.isnan(d[0]):
+            ax.text(3.5, 50, "no entries", ha="center", color="#666666")
+        ax.set_xticks(ks)
+        ax.set_xlim(0.6, len(SCALING_KEYS) + 0.4)
+        ax.set_ylim(0, 105)
+        ax.set_xlabel("number of training morphologies k")
+        ax.set_title(f"zero-shot on {token(target)}")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="center right")
+    axes[0].set_ylabel("success %")
+    fig.suptitle(f"{title}: morphology scaling", fontsize=11)
+    data = _png(fig)
+    plt.close(fig)
+    return data
+
+
+def plot_shared(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
+    """Per-robot specialist vs the shared (LOO-Wolfgang) policy with 95 % CIs; * p<0.05."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 4.2))
+    x = np.arange(len(ROBOTS))
+    shared = chosen.get(SHARED_TASK)
+    for off, color, label, get in (
+        (-0.2, "C1", "specialist", lambda r: chosen.get(specialist_task(r))),
+        (0.2, "C0", "shared (LOO-Wolfgang: trained without Wolfgang)", lambda r: shared),
+    ):
+        st = np.array([_stat(get(r), r) for r in ROBOTS])
+        err = np.nan_to_num(np.stack([st[:, 0] - st[:, 1], st[:, 2] - st[:, 0]]))
+        ax.bar(x + off, np.nan_to_num(st[:, 0]), 0.4, yerr=err, capsize=3, color=color, label=label)
+    for i, r in enumerate(ROBOTS):
+        p = _p(shared, chosen.get(specialist_task(r)), r)
+        if p is not None and p < 0.05:
+            top = max(
+                np.nan_to_num(_stat(shared, r)[2]), np.nan_to_num(_stat(chosen.get(specialist_task(r)), r)[2])
+            )
+            ax.text(i, min(top + 2, 103), "*", ha="center", fontsize=14)
+    ax.set_xticks(x, [token(r) + ("\n(zero-shot)" if r == "wolfgang" else "") for r in ROBOTS])
+    ax.set_ylim(0, 110)
+    ax.set_ylabel("success %")
+    ax.set_title(f"{title}: specialist vs shared policy (95% CI; * Welch p<0.05)", fontsize=10)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncols=2)
+    ax.grid(axis="y", alpha=0.3)
+    data = _png(fig)
+    plt.close(fig)
+    return data
+
+
+def render_plots(entries: list[dict[str, Any]], out: Path, source: str = "reported") -> dict[str, Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    chosen = pick(entries, source)
+    title = {"reported": "Paper (reported)", "any": "Best entries"}.get(source, f"{source.title()} entries")
+    paths = {}
+    for key, fn in (("loo", plot_loo), ("scaling", plot_scaling), ("shared", plot_shared)):
+        paths[key] = _write_if_changed(out / "plots" / PLOTS[key], fn(chosen, title))
+    return paths
+
+
+def _write_if_changed(path: Path, data: bytes) -> Path:
+    if not path.exists() or path.read_bytes() != data:
+        atomic_write_bytes(path, data)
+    return path
+
+
+FAMILY_TITLES = {
+    "specialist": "Specialists (GetUp-<Robot>-v0)",
+    "loo": "Leave-one-out (GetUp-LOO-<Robot>-v0): ranked on the held-out (zero-shot) robot",
+    "scale": "Morphology scaling (GetUp-Scale-<Target>-k<N>-v0): ranked on the zero-shot target",
+    "all": "All seven robots (GetUp-All-v0)",
+    "procedural": "Procedural morphologies (GetUp-Procedural-v0): zero-shot on all seven",
+}
+
+
+def readme(boards: dict[str, dict[str, Any]], source: str) -> str:
+    specialists = boards["specialist"]["entries"]
+    parts = [
+        "# getup-bench leaderboards",
+        "",
+        "Generated by `getup-bench leaderboard render`; do not edit by hand. Data: one JSON file per task",
+        "family in this folder (`schema/leaderboard.schema.json`, entries follow `schema/result.schema.json`).",
+        "",
+        "* Success rates are percent of evaluation episodes, averaged over independently trained seeds;",
+        "  95 % CI = BCa bootstrap over the per-seed rates (10,000 resamples, seeded).",
+        "* *p vs specialist*: Welch's t-test of the per-seed rates on the ranked robot against the best",
+        "  specialist entry of that robot with the same environment semantics (`*` = p < 0.05, no correction).",
+        "  For the scaling curves the paper compared against the Wolfgang specialist throughout; here each",
+        "  target is compared with its own specialist.",
+        "* *status*: `reported` = imported from the paper (ran on the upstream environment: different",
+        "  semantics and fallen-state banks, null hashes; reference rows, not comparable 1:1);",
+        "  `submitted` = `getup-bench submit` checked task/spec/bank hashes; `verified` = its ONNX policy",
+        "  was re-evaluated by `getup-bench verify` and reproduced the claimed rates.",
+        "",
+        f"## Plots ({source} entries)",
+        "",
+        f"![LOO heat-map](plots/{PLOTS['loo']})",
+        "",
+        f"![Morphology scaling](plots/{PLOTS['scaling']})",
+        "",
+        f"![Specialist vs shared](plots/{PLOTS['shared']})",
+        "",
+    ]
+    for family, board in boards.items():
+        parts += [f"## {FAMILY_TITLES[family]}", ""]
+        if board["entries"]:
+            parts.append(tables.format_rows(tables.rows_for(board["entries"], specialists), "markdown"))
+        else:
+            parts.append("No entries yet.")
+        parts.append("")
+    return "\n".join(parts)
+
+
+def render_all(
+    directory: str | os.PathLike, out: str | os.PathLike | None = None, source: str = "reported"
+) -> dict:
+    """Write README.md, plots/*.png and schema/*.json for the leaderboards in ``directory`` to ``out``."""
+    import json
+
+    directory = Path(directory)
+    out = Path(out) if out else directory
+    boards = store.load_all(directory)
+    entries = [e for b in boards.values() for e in b["entries"]]
+    paths = render_plots(entries, out, source)
+    atomic_write_text(out / "README.md", readme(boards, source))
+    paths["readme"] = out / "README.md"
+    for name, schema in (
+        ("result.schema.json", result_schema()),
+        ("leaderboard.schema.json", store.leaderboard_schema()),
+    ):
+        _write_if_changed(out / "schema" / name, (json.dumps(schema, indent=2) + "\n").encode())
+    return paths

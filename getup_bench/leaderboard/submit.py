@@ -1,0 +1,182 @@
+"""Submitting a result: validate everything first, then merge under the folder lock, atomically.
+
+A refused submission raises :class:`SubmissionError` before anything is written.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from getup_bench._io import atomic_write_bytes
+from getup_bench.leaderboard import onnx_policy, store
+from getup_bench.results import MAX_RESULT_BYTES, ResultError, parse_result_bytes, summarize_result, wiring
+from getup_bench.results.core import now_iso, read_capped
+
+
+class SubmissionError(ValueError):
+    """A refused submission (nothing was written)."""
+
+
+@dataclass
+class Submission:
+    entry_id: str
+    family: str
+    task: str
+    rank: int
+    board: Path
+
+
+def check_against_installed(result: dict[str, Any]) -> None:
+    """Task id, task spec hash and every evaluation bank hash must match this getup-bench."""
+    task = result["task"]
+    try:
+        spec = wiring.get_task_spec(task["id"], assets=task["assets"])
+    except KeyError as exc:
+        raise SubmissionError(f"task: {exc}") from None
+    if spec.hash != task["spec_hash"]:
+        raise SubmissionError(
+            f"task spec hash mismatch for {task['id']}: the result has {task['spec_hash']}, this getup-bench "
+            f"has {spec.hash} (the result was produced by a different task definition or version)"
+        )
+    if spec.family != task["family"]:
+        raise SubmissionError(
+            f"task family mismatch: result says {task['family']!r}, installed {spec.family!r}"
+        )
+    robots = sorted({r for s in result["seeds"] for r in s["per_robot"]})
+    for robot in robots:
+        claimed = result["banks"].get(robot)
+        if claimed is None:
+            raise SubmissionError(f"banks/{robot}: missing evaluation bank hash for {robot}")
+        have = wiring.bank_hash(spec, robot)
+        if claimed != have:
+            raise SubmissionError(
+                f"banks/{robot}: bank hash mismatch: the result has {claimed}, this getup-bench has {have} "
+                "(evaluated on different fallen states)"
+            )
+
+
+def _normalized(result: dict[str, Any]) -> dict[str, Any]:
+    """Recompute the summary from the seeds; refuse summaries whose means disagree."""
+    claimed = {r: row["mean"] for r, row in result["summary"].items()}
+    summarize_result(result)
+    for r, mean in claimed.items():
+        if not math.isclose(mean, result["summary"][r]["mean"], abs_tol=1e-9):
+            raise SubmissionError(f"summary/{r}/mean: {mean} is not the mean of the per-seed rates")
+    return result
+
+
+def _policy_seed(result: dict[str, Any], policy: Path, seed: int | None) -> int | None:
+    seeds = [s["seed"] for s in result["seeds"]]
+    if seed is not None:
+        if seed not in seeds:
+            raise SubmissionError(f"--policy-seed {seed} is not a seed of the result (seeds: {seeds})")
+        return seed
+    if len(seeds) == 1:
+        return seeds[0]
+    named = [s["seed"] for s in result["seeds"] if Path(s.get("policy_path", "")).name == policy.name]
+    if len(named) == 1:
+        return named[0]
+    raise SubmissionError(
+        f"the result has {len(seeds)} seeds; say which one {policy.name} is with --policy-seed"
+    )
+
+
+def prepare(
+    result_path: str | os.PathLike,
+    *,
+    policy_path: str | os.PathLike | None = None,
+    policy_seed: int | None = None,
+    max_result_bytes: int = MAX_RESULT_BYTES,
+    max_onnx_bytes: int = onnx_policy.MAX_ONNX_BYTES,
+) -> tuple[dict[str, Any], bytes | None, int | None]:
+    """All checks that need no lock: size, JSON, schema, hashes, summary, ONNX interface."""
+    try:
+        data = read_capped(result_path, max_result_bytes, "result file")
+        result = parse_result_bytes(data, source=str(result_path))
+    except ResultError as exc:
+        raise SubmissionError(str(exc)) from None
+    if "reported" in result:
+        raise SubmissionError(
+            "results with a 'reported' block are reference rows; `leaderboard import-paper` adds them"
+        )
+    for key in store.ENTRY_FIELDS:
+        if key in result:
+            raise SubmissionError(f"{key}: leaderboard fields are set by submit, not by the result")
+    check_against_installed(result)
+    _normalized(result)
+    onnx_data, seed = None, None
+    if policy_path is not None:
+        try:
+            onnx_data = onnx_policy.read_onnx_bytes(policy_path, max_onnx_bytes)
+            onnx_policy.check_onnx(onnx_data)
+        except onnx_policy.PolicyError as exc:
+            raise SubmissionError(str(exc)) from None
+        seed = _policy_seed(result, Path(policy_path), policy_seed)
+    return result, onnx_data, seed
+
+
+def submit(
+    result_path: str | os.PathLike,
+    directory: str | os.PathLike,
+    *,
+    name: str,
+    url: str | None = None,
+    policy_path: str | os.PathLike | None = None,
+    policy_seed: int | None = None,
+    render: bool = True,
+    max_result_bytes: int = MAX_RESULT_BYTES,
+    max_onnx_bytes: int = onnx_policy.MAX_ONNX_BYTES,
+) -> Submission:
+    """Validate ``result_path`` and merge it into ``directory``'s leaderboard (status ``submitted``)."""
+    if url is not None and not (
+        url.startswith(("http://", "https://")) and len(url) <= 500 and " " not in url
+    ):
+        raise SubmissionError(f"--url must be an http(s) URL, got {url!r}")
+    if not name.strip() or len(name) > 200:
+        raise SubmissionError("--name must be 1-200 characters")
+    result, onnx_data, seed = prepare(
+        result_path, policy_path=policy_path, policy_seed=policy_seed,
+        max_result_bytes=max_result_bytes, max_onnx_bytes=max_onnx_bytes,
+    )  # fmt: skip
+    directory = Path(directory)
+    family = result["task"]["family"]
+    policy = None
+    if onnx_data is not None:
+        eid = store.entry_id(result)
+        policy = {"file": f"policies/{eid}.onnx", "sha256": onnx_policy.sha256(onnx_data),
+                  "bytes": len(onnx_data), "seed": seed}  # fmt: skip
+    entry = store.make_entry(result, status="submitted", submitter={"name": name.strip(), "url": url},
+                             submitted=now_iso(), policy=policy)  # fmt: skip
+    with store.locked(directory):
+        board = store.load_board(directory, family)
+        for other in store.all_entries(directory):
+            if other["entry_id"] == entry["entry_id"]:
+                raise SubmissionError(
+                    f"duplicate: this result is already on the leaderboard as entry {entry['entry_id']} "
+                    f"({other['status']}, submitted by {other['submitter']['name']})"
+                )
+        board["entries"].append(entry)
+        store.rerank(board)
+        errors = store.board_errors(board)
+        if errors:
+            raise SubmissionError(
+                "the merged leaderboard would be invalid:\n  - " + "\n  - ".join(errors[:20])
+            )
+        written: Path | None = None
+        if policy is not None and onnx_data is not None:
+            written = atomic_write_bytes(directory / policy["file"], onnx_data)
+        try:
+            path = store.save_board(directory, board)
+        except BaseException:
+            if written is not None:
+                written.unlink(missing_ok=True)
+            raise
+        if render:
+            from getup_bench.leaderboard.render import render_all
+
+            render_all(directory)
+    return Submission(entry["entry_id"], family, entry["task"]["id"], entry["rank"], path)

@@ -1,0 +1,136 @@
+"""Ranked leaderboard tables (text, markdown, json) with p-values against the specialist."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from getup_bench.eval.stats import welch
+from getup_bench.leaderboard import store
+from getup_bench.leaderboard.naming import specialist_task, token
+from getup_bench.results import seed_rates
+
+
+@dataclass
+class Row:
+    """One ranked row of a task's table (rates are fractions)."""
+
+    task: str
+    rank: int
+    entry_id: str
+    status: str
+    submitter: str
+    agent: str
+    metric: str
+    robots: list[str]
+    mean: float | None
+    ci95: list[float] | None
+    n_seeds: int
+    all_robots_mean: float | None
+    p_vs_specialist: float | None
+    specialist_entry: str | None
+
+
+def specialist_reference(entry: dict[str, Any], robot: str, specialists: list[dict[str, Any]]) -> dict | None:
+    """Top-ranked specialist entry for ``robot`` with the same semantics and assets as ``entry``."""
+    tid = specialist_task(robot)
+    same = [
+        s for s in specialists
+        if s["task"]["id"] == tid
+        and s["task"]["semantics"] == entry["task"]["semantics"]
+        and s["task"]["assets"] == entry["task"]["assets"]
+        and s["entry_id"] != entry["entry_id"]
+    ]  # fmt: skip
+    return min(same, key=lambda s: s["rank"]) if same else None
+
+
+def p_vs_specialist(entry: dict[str, Any], robot: str, specialists: list[dict[str, Any]]) -> tuple:
+    """``(p, specialist entry id)`` of Welch's test of ``entry`` on ``robot`` vs its specialist."""
+    ref = specialist_reference(entry, robot, specialists)
+    if ref is None or robot not in ref["summary"] or robot not in entry["summary"]:
+        return None, None
+    return welch(seed_rates(entry, robot), seed_rates(ref, robot)).p, ref["entry_id"]
+
+
+def rows_for(entries: list[dict[str, Any]], specialists: list[dict[str, Any]]) -> list[Row]:
+    rows = []
+    for e in entries:
+        sc = e["score"]
+        p, ref = (None, None)
+        if e["task"]["family"] != "specialist" and len(sc["robots"]) == 1:
+            p, ref = p_vs_specialist(e, sc["robots"][0], specialists)
+        means = [v["mean"] for v in e["summary"].values()]
+        rows.append(Row(
+            task=e["task"]["id"], rank=e["rank"], entry_id=e["entry_id"], status=e["status"],
+            submitter=e["submitter"]["name"],
+            agent=e["agent"]["name"] + (f" ({e['agent']['preset']})" if e["agent"]["preset"] else ""),
+            metric=sc["metric"], robots=sc["robots"], mean=sc["mean"], ci95=sc["ci95"], n_seeds=sc["n_seeds"],
+            all_robots_mean=sum(means) / len(means) if len(means) > 1 else None,
+            p_vs_specialist=p, specialist_entry=ref,
+        ))  # fmt: skip
+    return rows
+
+
+def select(directory, target: str | None = None) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """(entries matching a task id / family / nothing, all specialist entries)."""
+    boards = store.load_all(directory)
+    entries = [e for b in boards.values() for e in b["entries"]]
+    if target:
+        fam = {"scaling": "scale"}.get(target, target)
+        if fam in store.FAMILY_FILES:
+            entries = [e for e in entries if e["task"]["family"] == fam]
+        else:
+            entries = [e for e in entries if e["task"]["id"] == target]
+            if not entries:
+                raise store.LeaderboardError(f"no leaderboard entries for {target!r} (a task id or family)")
+    return entries, boards["specialist"]["entries"]
+
+
+def _pct(v: float | None) -> str:
+    return "—" if v is None else f"{100 * v:.1f}"
+
+
+def _ci(ci: list[float] | None) -> str:
+    return "—" if ci is None else f"{100 * ci[0]:.1f}–{100 * ci[1]:.1f}"
+
+
+def _p(p: float | None) -> str:
+    if p is None:
+        return "—"
+    return f"{p:.2g}" + ("*" if p < 0.05 else "")
+
+
+HEADER = ["task", "#", "entry", "status", "submitter", "agent", "ranked on", "mean %", "95% CI", "seeds",
+          "all robots %", "p vs specialist"]  # fmt: skip
+
+
+def _cells(r: Row) -> list[str]:
+    on = f"{r.metric}: {', '.join(token(x) for x in r.robots)}" if len(r.robots) <= 2 else r.metric
+    return [r.task, str(r.rank), r.entry_id[:8], r.status, r.submitter, r.agent, on, _pct(r.mean), _ci(r.ci95),
+            str(r.n_seeds), _pct(r.all_robots_mean), _p(r.p_vs_specialist)]  # fmt: skip
+
+
+def format_rows(rows: list[Row], fmt: str = "text") -> str:
+    """Render rows as an aligned text table, a markdown table, or JSON."""
+    if fmt == "json":
+        return json.dumps([asdict(r) for r in rows], indent=2)
+    cells = [_cells(r) for r in rows]
+    if fmt == "markdown":
+        lines = ["| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
+        lines += ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in cells]
+        return "\n".join(lines)
+    if fmt != "text":
+        raise ValueError(f"unknown format {fmt!r}")
+    widths = [max(len(h), *(len(c[i]) for c in cells)) if cells else len(h) for i, h in enumerate(HEADER)]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(HEADER, widths, strict=True))]
+    lines.append("  ".join("-" * w for w in widths))
+    lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)) for row in cells]
+    return "\n".join(lines)
+
+
+def table(directory, target: str | None = None, fmt: str = "text") -> str:
+    entries, specialists = select(directory, target)
+    if not entries:
+        return "[]" if fmt == "json" else "(no entries)"
+    return format_rows(rows_for(entries, specialists), fmt)
