@@ -100,13 +100,13 @@ def load(
             primitive_substitutes=primitive_substitutes,
         )
     if isinstance(name_or_path, str) and not text.lower().endswith(".xml"):
-        from getup_bench import robots as _robots
+        from getup_bench.robots import BUILTIN_ROBOTS as builtins
+        from getup_bench.robots import builtin
 
-        builtins = getattr(_robots, "BUILTIN_ROBOTS", ())
         if text in builtins:
             if name_map or primitive_substitutes:
                 raise ValueError(f"name_map/primitive_substitutes do not apply to built-in robot {text!r}")
-            return _robots.builtin(text)
+            return builtin(text)
         if not Path(text).exists():
             known = ", ".join([*builtins, *(UHG_PREFIX + r for r in UHG_ROBOTS)])
             raise MissingAssetError(f"unknown robot {text!r}: not a file; known robots: {known}")
