@@ -1,0 +1,186 @@
+"""The batched CPU environment: task semantics, banks, resets, randomization, robustness."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from getup_bench import robots as robot_lib
+from getup_bench.eval.banks import generate_bank, load_or_build
+from getup_bench.eval.evaluate import evaluate_policy
+from getup_bench.robots.robot import PITCH_DOFS
+from getup_bench.tasks import semantics as sem
+from getup_bench.tasks.envs import GetUpEnv, GetUpVectorEnv, make_core
+
+TINY = {"train_bank_size": 32}
+
+
+def test_single_env_passes_gymnasium_and_sb3_checkers():
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = GetUpEnv("GetUp-Sigmaban-v0", **TINY)
+    check_env(env, skip_render_check=True)
+    sb3_check_env(env, warn=False)
+    env.close()
+
+
+def _rollout(env, seed, steps=12):
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    for _ in range(steps):
+        out.append(env.step(rng.uniform(-6, 6, size=env.action_space.shape))[0])
+    return np.stack(out)
+
+
+def test_seeded_resets_are_reproducible_bit_for_bit():
+    a = GetUpEnv("GetUp-LOO-Wolfgang-v0", **TINY)
+    b = GetUpEnv("GetUp-LOO-Wolfgang-v0", **TINY)
+    assert np.array_equal(_rollout(a, 7), _rollout(b, 7))
+    assert not np.array_equal(_rollout(a, 7), _rollout(a, 8))
+    va = GetUpVectorEnv("GetUp-LOO-Wolfgang-v0", num_envs=4, **TINY)
+    vb = GetUpVectorEnv("GetUp-LOO-Wolfgang-v0", num_envs=4, **TINY)
+    assert np.array_equal(_rollout(va, 3), _rollout(vb, 3))
+
+
+def test_observation_layout_follows_the_definition():
+    env = GetUpEnv("GetUp-Wolfgang-v0", randomize=False, **TINY)
+    obs0, info = env.reset(seed=0)
+    assert info["robot"] == "wolfgang"
+    assert np.all(obs0[5:10] == 0) and np.all(obs0[22:27] == 0)  # no q̇ history, no previous action
+    robot = env.core.robots[0]
+    ctrl0 = obs0[10:15].astype(np.float64)
+    action = np.array([1.0, -2.0, 3.0, -4.0, 100.0])  # the last one is clipped to 2π
+    obs, _, _, _, info = env.step(action)
+    assert info["robot"] == "wolfgang"
+    np.testing.assert_allclose(obs[22:27], np.clip(action, -2 * np.pi, 2 * np.pi), rtol=1e-6)
+    lo, hi = robot.pitch_ctrlrange.T
+    step = 0.05 * 2 * np.pi * env.core.time_ratio[0]
+    expected = np.clip(
+        np.clip(ctrl0 + 0.05 * np.clip(action, -2 * np.pi, 2 * np.pi), ctrl0 - step, ctrl0 + step), lo, hi
+    )
+    np.testing.assert_allclose(obs[10:15], expected, atol=1e-6)
+    np.testing.assert_allclose(env.core.ctrl[0], expected, atol=1e-12)
+    # q in the observation is the left pitch joints, in PITCH_DOFS order, as the benchmark sensors read them.
+    block = env.core.backend.read()
+    np.testing.assert_allclose(obs[0:5], sem.Readings.parse(block).q[0], atol=1e-6)
+    assert len(PITCH_DOFS) == 5
+
+
+def test_nan_action_is_a_clear_error():
+    env = GetUpVectorEnv("GetUp-Bez1-v0", num_envs=3, **TINY)
+    env.reset(seed=0)
+    bad = np.zeros((3, 5))
+    bad[1, 2] = np.nan
+    with pytest.raises(ValueError, match=r"NaN or infinite for envs \[1\]"):
+        env.step(bad)
+
+
+def test_blow_up_ends_that_episode_and_resets_it_without_crashing_the_batch():
+    env = GetUpVectorEnv("GetUp-Wolfgang-v0", num_envs=4, randomize=False, **TINY)
+    env.reset(seed=0)
+    be = env.core.backend
+    nq = be.robots[0].model.nq
+    be._state[0][2, 1 + nq : 1 + nq + 6] = 1e12  # absurd root velocity in env 2
+    obs, rew, term, trunc, info = env.step(np.zeros((4, 5)))
+    assert term[2] and info["unstable"][2] and not info["is_success"][2]
+    assert not info["unstable"][[0, 1, 3]].any()
+    assert np.isfinite(obs).all() and np.isfinite(rew).all()
+    obs, rew, *_ = env.step(np.zeros((4, 5)))  # the reset env steps normally again
+    assert np.isfinite(obs).all()
+
+
+def _standing_states(robot, n):
+    qpos = np.tile(robot.nominal_qpos, (n, 1))
+    ctrl = np.tile(robot.hold_ctrl(), (n, 1))
+    return list(qpos), list(ctrl)
+
+
+@pytest.mark.parametrize("name", robot_lib.BUILTIN_ROBOTS)
+def test_holding_the_nominal_pose_from_standing_succeeds(name):
+    robot = robot_lib.builtin(name)
+    bank = generate_bank(robot, 4, seed=5)
+    _, core = make_core(_specialist(name), 4, split="eval", robots=[robot], banks=[bank])
+    qpos, ctrl = _standing_states(robot, 4)
+    core.reset(np.arange(4), robots=np.zeros(4, dtype=int), qpos=qpos, ctrl=ctrl)
+    for t in range(sem.V0.max_steps):
+        res = core.step(np.zeros((4, 5)))
+        assert not res.terminated.any(), f"{name} terminated at step {t}"
+    assert res.truncated.all() and res.success.all()
+    np.testing.assert_allclose(res.time_to_stand, 0.05)
+
+
+def _specialist(name: str) -> str:
+    from getup_bench.tasks import ROBOT_TOKENS
+
+    return f"GetUp-{ROBOT_TOKENS[name]}-v0"
+
+
+def test_zero_action_scores_about_zero_on_the_evaluation_bank():
+    results = evaluate_policy(lambda obs: np.zeros((obs.shape[0], 5)), "GetUp-Wolfgang-v0")
+    r = results["wolfgang"]
+    assert r["episodes"] == 100 and r["success_rate"] <= 0.03
+    assert len(r["bank_hash"]) == 16
+
+
+def test_banks_rebuild_bit_identically_and_splits_are_disjoint():
+    robot = robot_lib.builtin("bez1")
+    a, b = generate_bank(robot, 24, seed=11), generate_bank(robot, 24, seed=11)
+    assert a.hash == b.hash and np.array_equal(a.qpos, b.qpos)
+    other = generate_bank(robot, 24, seed=12)
+    assert other.hash != a.hash
+    assert not (a.qpos[:, None, :] == other.qpos[None, :, :]).all(axis=-1).any()
+    cached = load_or_build(robot, "eval", 11, 24)
+    assert cached.hash == a.hash
+    again = load_or_build(robot, "eval", 11, 24)  # read back from the cache
+    assert again.hash == a.hash
+
+
+def test_bank_states_are_fallen_not_standing():
+    robot = robot_lib.builtin("sigmaban")
+    bank = generate_bank(robot, 48, seed=3)
+    _, core = make_core(_specialist("sigmaban"), 48, split="eval", robots=[robot], banks=[bank])
+    core.reset(np.arange(48), robots=np.zeros(48, dtype=int), bank_index=np.arange(48))
+    now = sem.Readings.parse(core.backend.read())
+    assert not sem.in_stand_band(now, robot.nominal_head_height).any()
+
+
+def test_multi_robot_training_env_draws_only_training_robots():
+    env = GetUpVectorEnv("GetUp-LOO-Nugus-v0", num_envs=16, **TINY)
+    _, info = env.reset(seed=0)
+    seen = set(info["robot"])
+    for _ in range(3):
+        env.reset()
+        seen |= set(env._robot_names())
+    assert "nugus" not in seen and len(seen) >= 5
+
+
+def test_domain_randomization_perturbs_model_fields_within_bounds():
+    env = GetUpVectorEnv("GetUp-Bez3-v0", num_envs=4, **TINY)
+    env.reset(seed=0)
+    be = env.core.backend
+    nominal = be.robots[0].model
+    models = be._slot_models[0]
+    assert models is not None
+    mass = np.stack([m.body_mass for m in models])
+    ratio = mass[:, 1:] / np.where(nominal.body_mass[1:] > 0, nominal.body_mass[1:], 1)
+    moving = nominal.body_mass[1:] > 0
+    assert (ratio[:, moving] >= 0.9 - 1e-12).all() and (ratio[:, moving] <= 1.1 + 1e-12).all()
+    assert not np.allclose(mass, nominal.body_mass)
+    plain = GetUpVectorEnv("GetUp-Bez3-v0", num_envs=4, randomize=False, **TINY)
+    plain.reset(seed=0)
+    assert plain.core.backend._slot_models[0] is None
+
+
+def test_explicit_state_reset_and_its_errors():
+    env = GetUpEnv("GetUp-OP3Rot-v0", randomize=False, **TINY)
+    robot = env.core.robots[0]
+    obs, info = env.reset(options={"state": {"qpos": robot.nominal_qpos, "ctrl": robot.hold_ctrl()}})
+    assert info["robot"] == "op3_rot"
+    assert obs[21] == pytest.approx(robot.nominal_head_height, rel=1e-3)
+    with pytest.raises(ValueError, match="qpos"):
+        env.reset(options={"state": {"qpos": np.zeros(3), "ctrl": robot.hold_ctrl()}})
+    loo = GetUpEnv("GetUp-LOO-Bez1-v0", **TINY)
+    with pytest.raises(ValueError, match="options\\['robot'\\] is required"):
+        loo.reset(options={"state": {"qpos": robot.nominal_qpos, "ctrl": robot.hold_ctrl()}})
