@@ -222,3 +222,44 @@ def test_robots_show_errors_are_user_errors(tmp_path, uhg_dir, capsys):
     assert main(["robots", "show", str(uhg_dir / "scene_bez1.xml")]) == 2
     assert "missing sites: imu, head" in capsys.readouterr().err
     assert main(["robots", "show", scene, "--name-map", "oops"]) == 2
+
+
+def test_download_extracts_the_model_folder_and_resolves_lfs(cache, uhg_dir, tmp_path, monkeypatch, capsys):
+    """The codeload archive path, served from a local tarball: repo-root LICENSE, model folder, LFS pointer."""
+    import tarfile
+
+    top = f"unified-humanoid-getup-{assets.UHG_COMMIT}"
+    tgz = tmp_path / "upstream.tar.gz"
+    with tarfile.open(tgz, "w:gz", compresslevel=1) as tar:
+        for p in sorted(uhg_dir.rglob("*")):
+            rel = p.relative_to(uhg_dir).as_posix()
+            if p.is_file() and rel != "LICENSE":
+                tar.add(p, arcname=f"{top}/{assets.UHG_SUBDIR}/{rel}")
+        tar.add(uhg_dir / "LICENSE", arcname=f"{top}/LICENSE")
+        pointer = tmp_path / "pointer"
+        entry = assets.load_manifest()["files"]["meshes/bez2/base_link.stl"]
+        pointer.write_text(
+            f"version https://git-lfs.github.com/spec/v1\noid sha256:{entry['sha256']}\nsize {entry['size']}\n"
+        )
+        tar.add(pointer, arcname=f"{top}/{assets.UHG_SUBDIR}/meshes/bez2/base_link.stl")
+    urls: list[str] = []
+
+    def fake_get(url, dest, timeout):
+        urls.append(url)
+        if url == assets.UHG_TARBALL_URL:
+            shutil.copyfile(tgz, dest)
+        else:  # the LFS object: this stand-in does not match the recorded oid
+            Path(dest).write_bytes(b"solid not-the-torso\nendsolid\n")
+
+    monkeypatch.setattr(assets, "_http_get", fake_get)
+    assert main(["assets", "fetch", "uhg"]) == 0
+    out = capsys.readouterr().out
+    assert urls == [
+        assets.UHG_TARBALL_URL,
+        assets.LFS_MEDIA_URL.format(path=f"{assets.UHG_SUBDIR}/meshes/bez2/base_link.stl"),
+    ]
+    assert "base_link.stl: checksum mismatch" in out and "installed 164 verified file(s)" in out
+    target = cache / "assets" / "uhg"
+    assert (target / "LICENSE").read_bytes() == (uhg_dir / "LICENSE").read_bytes()
+    assert not (target / "meshes" / "bez2" / "base_link.stl").exists()
+    assert assets.read_install_record()["source"] == f"download {assets.UHG_TARBALL_URL}"

@@ -252,3 +252,11 @@ def test_unknown_names_and_files(tmp_path):
         load("no_such_robot")
     with pytest.raises(MissingAssetError):
         load(tmp_path / "missing.xml")
+
+
+def test_builtin_names_dispatch_to_the_builtin_library():
+    from getup_bench.robots import builtin
+
+    assert load("bez1") is builtin("bez1")
+    with pytest.raises(ValueError, match="do not apply"):
+        load("bez1", primitive_substitutes=True)
