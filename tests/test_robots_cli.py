@@ -263,3 +263,13 @@ def test_download_extracts_the_model_folder_and_resolves_lfs(cache, uhg_dir, tmp
     assert (target / "LICENSE").read_bytes() == (uhg_dir / "LICENSE").read_bytes()
     assert not (target / "meshes" / "bez2" / "base_link.stl").exists()
     assert assets.read_install_record()["source"] == f"download {assets.UHG_TARBALL_URL}"
+
+
+def test_unusable_gl_backend_is_a_clear_error(monkeypatch):
+    from getup_bench.robots import render
+
+    monkeypatch.setattr(render, "_selected", None)
+    monkeypatch.setenv("MUJOCO_GL", "nonsense")
+    with pytest.raises(render.RenderError, match="MUJOCO_GL=nonsense was requested") as info:
+        render.select_backend()
+    assert "egl" in str(info.value) and "osmesa" in str(info.value)
