@@ -1,0 +1,204 @@
+"""The agent protocol: an :class:`Agent` trains on a task and returns a :class:`Policy`.
+
+A policy maps observations ``(N, 27) float32`` to actions ``(N, 5)`` in rad/s, deterministically,
+and can be saved, loaded and exported to ONNX (input ``obs``, output ``action``, dynamic batch, rad/s).
+Agents are registered by name in :data:`AGENTS`; :func:`get_agent` looks one up.
+"""
+
+from __future__ import annotations
+
+import abc
+import collections
+import dataclasses
+import difflib
+import importlib
+import io
+import math
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from getup_bench._io import atomic_write_bytes
+from getup_bench.tasks import semantics as sem
+from getup_bench.tasks.spec import TaskSpec
+
+VMAX = 2 * math.pi  # rad/s: the action bound (uhg-spec §3)
+OBS_DIM, ACT_DIM = sem.OBS_DIM, sem.ACT_DIM
+
+
+class AgentError(ValueError):
+    """Unknown agent or preset, or options an agent cannot use."""
+
+
+class Policy(abc.ABC):
+    """A deterministic controller: ``policy(obs[N, 27] float32) -> actions[N, 5]`` rad/s."""
+
+    #: file name suffix of :meth:`save` (``policy<suffix>``)
+    suffix: ClassVar[str] = ".pt"
+    #: environment steps (transitions) the policy was trained for, where known
+    env_steps: int | None = None
+
+    @abc.abstractmethod
+    def __call__(self, obs: np.ndarray) -> np.ndarray: ...
+
+    @abc.abstractmethod
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the policy atomically; returns the path."""
+
+    @classmethod
+    @abc.abstractmethod
+    def load(cls, path: str | os.PathLike) -> Policy: ...
+
+    def export_onnx(self, path: str | os.PathLike) -> Path:
+        """ONNX model: input ``obs`` [N, 27] float32 -> output ``action`` [N, 5] float32 rad/s."""
+        raise AgentError(f"{type(self).__name__} cannot be exported to ONNX")
+
+
+class Agent(abc.ABC):
+    """A training algorithm with named presets (dataclasses of hyperparameters)."""
+
+    name: ClassVar[str]
+    presets: ClassVar[dict[str, Any]]
+    default_preset: ClassVar[str]
+    policy_class: ClassVar[type[Policy]]
+    trainable: ClassVar[bool] = True
+    backends: ClassVar[tuple[str, ...]] = ("mujoco",)
+
+    def preset(self, name: str | None) -> Any:
+        name = name or self.default_preset
+        if name not in self.presets:
+            close = difflib.get_close_matches(name, self.presets, n=3, cutoff=0.5)
+            hint = f" Did you mean: {', '.join(close)}?" if close else ""
+            raise AgentError(
+                f"unknown preset {name!r} for agent {self.name!r}.{hint} Presets: {', '.join(self.presets)}"
+            )
+        return self.presets[name]
+
+    def hyperparameters(self, preset: str | None, num_envs: int | None = None) -> dict[str, Any]:
+        """The preset as a plain dict (what a result records), with ``num_envs`` overridden."""
+        hp = dataclasses.asdict(self.preset(preset))
+        if num_envs is not None and "num_envs" in hp:
+            hp["num_envs"] = int(num_envs)
+        return hp
+
+    def default_steps(self, preset: str | None) -> int:
+        return int(getattr(self.preset(preset), "steps", 0))
+
+    def check_backend(self, backend: str) -> None:
+        if backend not in self.backends:
+            raise AgentError(
+                f"agent {self.name!r} runs on backend(s) {', '.join(self.backends)}, not {backend!r}"
+            )
+
+    @abc.abstractmethod
+    def train(
+        self,
+        spec: TaskSpec,
+        steps: int,
+        seed: int,
+        out_dir: str | os.PathLike,
+        *,
+        backend: str = "mujoco",
+        device: str | None = None,
+        num_envs: int | None = None,
+        preset: str | None = None,
+        progress: bool = True,
+        resume: bool = True,
+        train_bank_size: int | None = None,
+    ) -> Policy:
+        """Train one seed for ``steps`` environment steps (transitions); checkpoints go to ``out_dir``."""
+
+
+class _KeepOpen(io.BytesIO):
+    """A BytesIO that survives ``close()`` (libraries close the file objects they are handed)."""
+
+    def close(self) -> None:
+        pass
+
+
+def save_atomically(path: str | os.PathLike, write: Callable[[io.BufferedIOBase], Any]) -> Path:
+    """Run ``write(file)`` into memory, then write the bytes to ``path`` atomically."""
+    buf = _KeepOpen()
+    write(buf)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def export_torch_onnx(module: Any, path: str | os.PathLike) -> Path:
+    """Export a torch module ``obs [N, 27] -> action [N, 5]`` to ONNX (dynamic batch), atomically."""
+    import tempfile
+
+    import torch
+
+    module = module.cpu().eval()
+    with tempfile.TemporaryDirectory() as tmp:
+        f = Path(tmp, "policy.onnx")
+        torch.onnx.export(
+            module,
+            (torch.zeros(2, OBS_DIM, dtype=torch.float32),),
+            str(f),
+            input_names=["obs"],
+            output_names=["action"],
+            dynamic_axes={"obs": {0: "batch"}, "action": {0: "batch"}},
+            opset_version=17,
+            dynamo=False,
+        )
+        return atomic_write_bytes(path, f.read_bytes())
+
+
+class ProgressBar:
+    """tqdm bar over environment steps with steps/s and the success rate of the last 100 episodes."""
+
+    def __init__(self, total: int, desc: str, enabled: bool = True, initial: int = 0):
+        self.window: collections.deque[bool] = collections.deque(maxlen=100)
+        self.episodes = 0
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=initial, desc=desc, unit="step", dynamic_ncols=True)
+
+    def update(self, steps: int, successes: np.ndarray | None = None) -> None:
+        """Advance by ``steps``; ``successes`` are the outcomes of the episodes that just ended."""
+        if successes is not None and len(successes):
+            self.window.extend(bool(s) for s in np.asarray(successes).ravel())
+            self.episodes += len(successes)
+        if self.bar is not None:
+            self.bar.update(steps)
+            if self.window:
+                self.bar.set_postfix(
+                    success=f"{self.success_rate:.0%}", episodes=self.episodes, refresh=False
+                )
+
+    @property
+    def success_rate(self) -> float:
+        return float(np.mean(self.window)) if self.window else float("nan")
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+# name -> "module:Class" (imported on first use, so `getup-bench --help` stays fast)
+AGENTS: dict[str, str] = {
+    "crossq": "getup_bench.agents.sb3:CrossQAgent",
+    "sac": "getup_bench.agents.sb3:SACAgent",
+    "tqc": "getup_bench.agents.sb3:TQCAgent",
+    "ppo": "getup_bench.agents.rslrl:PPOAgent",
+    "zero": "getup_bench.agents.baselines:ZeroAgent",
+    "random": "getup_bench.agents.baselines:RandomAgent",
+    "onnx": "getup_bench.agents.baselines:OnnxAgent",
+}
+
+
+def get_agent(name: str) -> Agent:
+    """The agent registered as ``name`` (unknown names raise :class:`AgentError` with close matches)."""
+    target = AGENTS.get(name)
+    if target is None:
+        close = difflib.get_close_matches(name, AGENTS, n=3, cutoff=0.5)
+        hint = f" Did you mean: {', '.join(close)}?" if close else ""
+        raise AgentError(f"unknown agent {name!r}.{hint} Agents: {', '.join(AGENTS)}")
+    module, cls = target.split(":")
+    return getattr(importlib.import_module(module), cls)()

@@ -1,0 +1,394 @@
+"""Stable-Baselines3 agents (``crossq``, ``sac``, ``tqc``) behind one VecEnv adapter.
+
+:class:`SB3VecEnv` presents :class:`~getup_bench.tasks.envs.GetUpVectorEnv` as an SB3 ``VecEnv``:
+finished episodes carry ``terminal_observation``, ``TimeLimit.truncated`` and ``is_success`` in their
+info, so SB3's logger records ``rollout/success_rate``; ``VecMonitor`` adds episode returns/lengths.
+
+SB3 squashes actions with tanh and rescales [-1, 1] to the action space, so the env receives rad/s.
+The exported ONNX model bakes in the same ``tanh(mean) * 2*pi`` (deterministic actor mean).
+
+CrossQ preset ``paper`` (uhg-spec §12) and what SB3's CrossQ (sb3-contrib) shares with SBX's:
+
+* same: [512, 512, 256] ReLU for actor and both critics, lr 1e-3, batch 256, gamma 0.99, 16 envs,
+  buffer 1e6, learning_starts 100k transitions, policy_delay 3, auto entropy (init 1, target -5),
+  no target network, BatchRenorm in actor and critics including one on the raw input (momentum
+  0.01 in torch convention = 0.99 in flax, 100k warm-up steps), Adam b1 = 0.5 (sb3-contrib default).
+* ``train_freq=4`` counts vec-env steps in SB3 as in SBX (both use SB3's off-policy loop): every
+  4 vec-steps = 64 transitions the model does ``gradient_steps=512`` updates (UTD 8).
+* differs: torch vs JAX numerics; sb3-contrib's BatchRenorm has only a warm-up phase (no linear
+  relaxation of r_max/d_max); SBX's "best model" selection by EvalCallback is not reproduced:
+  getup-bench evaluates the final policy.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+from sb3_contrib import TQC, CrossQ
+from stable_baselines3 import SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+
+from getup_bench.agents.base import Agent, Policy, ProgressBar, export_torch_onnx, save_atomically
+from getup_bench.tasks.core import _to_np
+from getup_bench.tasks.envs import GetUpVectorEnv
+from getup_bench.tasks.spec import TaskSpec
+
+CHECKPOINT = "checkpoint.zip"
+CHECKPOINT_BUFFER = "checkpoint_buffer.pkl"
+
+
+class SB3VecEnv(VecEnv):
+    """SB3 ``VecEnv`` over a :class:`GetUpVectorEnv` (same-step autoreset, numpy arrays)."""
+
+    def __init__(self, env: GetUpVectorEnv):
+        self.env = env
+        self.render_mode = None
+        super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
+        self._actions: np.ndarray | None = None
+
+    def reset(self) -> np.ndarray:
+        obs, _ = self.env.reset(seed=self._seeds[0])
+        self._reset_seeds()
+        self._reset_options()
+        return _to_np(obs).astype(np.float32)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions, dtype=np.float64)
+
+    def step_wait(self):
+        obs, rew, term, trunc, info = self.env.step(self._actions)
+        term, trunc = _to_np(term).astype(bool), _to_np(trunc).astype(bool)
+        dones = term | trunc
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        for i in np.flatnonzero(dones):
+            infos[i] = {
+                "terminal_observation": _to_np(info["final_obs"][i]).astype(np.float32),
+                "TimeLimit.truncated": bool(trunc[i]),
+                "is_success": bool(info["is_success"][i]),
+                "time_to_stand": float(info["time_to_stand"][i]),
+                "robot": str(info["robot"][i]),
+            }
+        return _to_np(obs).astype(np.float32), _to_np(rew).astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        self.env.close()
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self.env, attr_name)] * len(self._get_indices(indices))
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self.env, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+        out = getattr(self.env, method_name)(*method_args, **method_kwargs)
+        return [out] * len(self._get_indices(indices))
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False] * len(self._get_indices(indices))
+
+
+# --- presets ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class OffPolicyPreset:
+    """Hyperparameters shared by the SB3 off-policy agents. Steps count transitions (all envs)."""
+
+    steps: int = 600_000
+    num_envs: int = 16
+    net_arch: tuple[int, ...] = (256, 256)
+    learning_rate: float = 3e-4
+    batch_size: int = 256
+    gamma: float = 0.99
+    buffer_size: int = 1_000_000
+    learning_starts: int = 10_000
+    train_freq: int = 1  # vec-env steps between updates
+    gradient_steps: int = -1  # updates per train_freq; -1: one per collected transition (UTD 1)
+    ent_coef: str | float = "auto"
+    checkpoint_every: int = 50_000  # transitions between checkpoints (model + replay buffer)
+
+    def kwargs(self) -> dict[str, Any]:
+        return dict(
+            learning_rate=self.learning_rate,
+            batch_size=self.batch_size,
+            gamma=self.gamma,
+            buffer_size=self.buffer_size,
+            learning_starts=self.learning_starts,
+            train_freq=self.train_freq,
+            gradient_steps=self.gradient_steps,
+            ent_coef=self.ent_coef,
+            policy_kwargs={"net_arch": list(self.net_arch)},
+        )
+
+
+@dataclass(frozen=True)
+class CrossQPreset(OffPolicyPreset):
+    policy_delay: int = 3
+    adam_beta1: float = 0.5
+    batch_norm_momentum: float = 0.01  # torch convention (flax momentum 0.99)
+    renorm_warmup_steps: int = 100_000
+
+    def kwargs(self) -> dict[str, Any]:
+        kw = super().kwargs()
+        kw["policy_delay"] = self.policy_delay
+        kw["policy_kwargs"].update(
+            batch_norm_momentum=self.batch_norm_momentum,
+            renorm_warmup_steps=self.renorm_warmup_steps,
+            optimizer_kwargs={"betas": (self.adam_beta1, 0.999)},
+        )
+        return kw
+
+
+@dataclass(frozen=True)
+class SACPreset(OffPolicyPreset):
+    tau: float = 0.005
+
+    def kwargs(self) -> dict[str, Any]:
+        return {**super().kwargs(), "tau": self.tau}
+
+
+@dataclass(frozen=True)
+class TQCPreset(SACPreset):
+    n_quantiles: int = 25
+    top_quantiles_to_drop_per_net: int = 2
+    n_critics: int = 2
+
+    def kwargs(self) -> dict[str, Any]:
+        kw = super().kwargs()
+        kw["top_quantiles_to_drop_per_net"] = self.top_quantiles_to_drop_per_net
+        kw["policy_kwargs"].update(n_quantiles=self.n_quantiles, n_critics=self.n_critics)
+        return kw
+
+
+# --- policies --------------------------------------------------------------------------------
+class _DeterministicActor(torch.nn.Module):
+    """``obs -> tanh(actor mean) * scale``: the SB3 deterministic action in env units (rad/s)."""
+
+    def __init__(self, actor: torch.nn.Module, scale: float):
+        super().__init__()
+        self.actor = copy.deepcopy(actor).cpu().eval()
+        self.scale = float(scale)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        mean, _, _ = self.actor.get_action_dist_params(obs)
+        return torch.tanh(mean) * self.scale
+
+
+class SB3Policy(Policy):
+    """A trained SB3 model; ``__call__`` runs the deterministic actor on the CPU."""
+
+    suffix = ".zip"
+    algo: ClassVar[type[BaseAlgorithm]]
+
+    def __init__(self, model: BaseAlgorithm):
+        self.model = model
+        low, high = model.action_space.low, model.action_space.high
+        if not np.allclose(low, -high):
+            raise ValueError("SB3Policy expects a symmetric action space")
+        self.net = _DeterministicActor(model.actor, float(high[0]))
+        self.env_steps = int(model.num_timesteps)
+
+    @torch.no_grad()
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self.net(torch.as_tensor(np.asarray(obs, dtype=np.float32))).numpy()
+
+    def save(self, path: str | os.PathLike) -> Path:
+        return save_atomically(path, self.model.save)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> SB3Policy:
+        return cls(cls.algo.load(path, device="cpu"))
+
+    def export_onnx(self, path: str | os.PathLike) -> Path:
+        return export_torch_onnx(self.net, path)
+
+
+class CrossQPolicy(SB3Policy):
+    algo = CrossQ
+
+
+class SACPolicy(SB3Policy):
+    algo = SAC
+
+
+class TQCPolicy(SB3Policy):
+    algo = TQC
+
+
+# --- callbacks -------------------------------------------------------------------------------
+class _ProgressCallback(BaseCallback):
+    def __init__(self, bar: ProgressBar):
+        super().__init__()
+        self.bar = bar
+
+    def _on_step(self) -> bool:
+        dones, infos = self.locals["dones"], self.locals["infos"]
+        ok = np.array([infos[i]["is_success"] for i in np.flatnonzero(dones)], dtype=bool)
+        self.bar.update(len(dones), ok)
+        if ok.size and self.bar.window:
+            self.logger.record("rollout/success_rate_100", self.bar.success_rate)
+        return True
+
+
+class _CheckpointCallback(BaseCallback):
+    """Every ``every`` transitions: replay buffer, then model, each written atomically."""
+
+    def __init__(self, out_dir: Path, every: int):
+        super().__init__()
+        self.out_dir, self.every = out_dir, every
+        self.last = 0
+
+    def _on_training_start(self) -> None:
+        self.last = self.num_timesteps
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps - self.last >= self.every:
+            self.last = self.num_timesteps
+            save_atomically(self.out_dir / CHECKPOINT_BUFFER, self.model.save_replay_buffer)
+            save_atomically(self.out_dir / CHECKPOINT, self.model.save)
+        return True
+
+
+# --- agents ----------------------------------------------------------------------------------
+class SB3Agent(Agent):
+    """Common training loop of the SB3 off-policy agents (CPU physics; networks on ``device``)."""
+
+    algo: ClassVar[type[BaseAlgorithm]]
+
+    def train(
+        self,
+        spec: TaskSpec,
+        steps: int,
+        seed: int,
+        out_dir: str | os.PathLike,
+        *,
+        backend: str = "mujoco",
+        device: str | None = None,
+        num_envs: int | None = None,
+        preset: str | None = None,
+        progress: bool = True,
+        resume: bool = True,
+        train_bank_size: int | None = None,
+    ) -> Policy:
+        self.check_backend(backend)
+        p = self.preset(preset)
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        n = num_envs or p.num_envs
+        env = GetUpVectorEnv(spec, num_envs=n, seed=seed, train_bank_size=train_bank_size)
+        venv = VecMonitor(SB3VecEnv(env))
+        torch_device = device or "cpu"
+        ckpt = out / CHECKPOINT
+        if resume and ckpt.exists():
+            model = self.algo.load(ckpt, env=venv, device=torch_device, tensorboard_log=str(out / "tb"))
+            if (out / CHECKPOINT_BUFFER).exists():
+                model.load_replay_buffer(out / CHECKPOINT_BUFFER)
+            resumed = True
+        else:
+            model = self.algo(
+                "MlpPolicy",
+                venv,
+                seed=seed,
+                device=torch_device,
+                tensorboard_log=str(out / "tb"),
+                verbose=0,
+                **p.kwargs(),
+            )
+            resumed = False
+        bar = ProgressBar(steps, f"{self.name} seed {seed}", progress, initial=model.num_timesteps)
+        try:
+            model.learn(
+                max(0, steps - model.num_timesteps),
+                callback=[_ProgressCallback(bar), _CheckpointCallback(out, p.checkpoint_every)],
+                reset_num_timesteps=not resumed,
+                tb_log_name=self.name,
+            )
+        finally:
+            bar.close()
+            venv.close()
+        return self.policy_class(model)
+
+
+class CrossQAgent(SB3Agent):
+    """CrossQ (sb3-contrib): the paper's algorithm (uhg-spec §12)."""
+
+    name = "crossq"
+    algo = CrossQ
+    policy_class = CrossQPolicy
+    default_preset = "paper"
+    presets: ClassVar[dict[str, Any]] = {
+        "paper": CrossQPreset(
+            steps=600_000,
+            num_envs=16,
+            net_arch=(512, 512, 256),
+            learning_rate=1e-3,
+            batch_size=256,
+            gamma=0.99,
+            buffer_size=1_000_000,
+            learning_starts=100_000,
+            train_freq=4,
+            gradient_steps=512,
+            policy_delay=3,
+            checkpoint_every=50_000,
+        ),
+        "fast": CrossQPreset(
+            steps=60_000,
+            num_envs=8,
+            net_arch=(256, 256),
+            learning_rate=1e-3,
+            buffer_size=200_000,
+            learning_starts=2_000,
+            train_freq=1,
+            gradient_steps=-1,
+            renorm_warmup_steps=10_000,
+            checkpoint_every=20_000,
+        ),
+    }
+
+
+class SACAgent(SB3Agent):
+    """Soft Actor-Critic (SB3)."""
+
+    name = "sac"
+    algo = SAC
+    policy_class = SACPolicy
+    default_preset = "default"
+    presets: ClassVar[dict[str, Any]] = {
+        "default": SACPreset(steps=600_000, num_envs=16, net_arch=(256, 256), learning_starts=10_000),
+        "fast": SACPreset(
+            steps=60_000,
+            num_envs=8,
+            net_arch=(256, 256),
+            learning_rate=1e-3,
+            buffer_size=200_000,
+            learning_starts=2_000,
+            checkpoint_every=20_000,
+        ),
+    }
+
+
+class TQCAgent(SB3Agent):
+    """Truncated Quantile Critics (sb3-contrib)."""
+
+    name = "tqc"
+    algo = TQC
+    policy_class = TQCPolicy
+    default_preset = "default"
+    presets: ClassVar[dict[str, Any]] = {
+        "default": TQCPreset(steps=600_000, num_envs=16, net_arch=(256, 256), learning_starts=10_000),
+        "fast": TQCPreset(
+            steps=60_000,
+            num_envs=8,
+            net_arch=(256, 256),
+            learning_rate=1e-3,
+            buffer_size=200_000,
+            learning_starts=2_000,
+            checkpoint_every=20_000,
+        ),
+    }
