@@ -143,7 +143,7 @@ def test_bank_states_are_fallen_not_standing():
     _, core = make_core(_specialist("sigmaban"), 48, split="eval", robots=[robot], banks=[bank])
     core.reset(np.arange(48), robots=np.zeros(48, dtype=int), bank_index=np.arange(48))
     now = sem.Readings.parse(core.backend.read())
-    assert not sem.in_stand_band(now, robot.nominal_head_height).any()
+    assert not sem.in_stand_band(sem.head_height(now.head_z, now.feet_z), robot.nominal_head_height).any()
 
 
 def test_multi_robot_training_env_draws_only_training_robots():
@@ -184,3 +184,20 @@ def test_explicit_state_reset_and_its_errors():
     loo = GetUpEnv("GetUp-LOO-Bez1-v0", **TINY)
     with pytest.raises(ValueError, match="options\\['robot'\\] is required"):
         loo.reset(options={"state": {"qpos": robot.nominal_qpos, "ctrl": robot.hold_ctrl()}})
+
+
+def test_fast_trunk_angles_equal_the_matrix_formulas():
+    rng = np.random.default_rng(0)
+    q = rng.normal(size=(64, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    mat = sem.quat_to_mat(q)
+    np.testing.assert_allclose(sem.trunk_rpy_from_quat(q), sem.trunk_rpy(mat), atol=1e-12)
+    np.testing.assert_allclose(sem.trunk_pitch(q), sem.trunk_rpy(mat)[:, 1], atol=1e-12)
+    import mujoco
+
+    for i in range(8):  # against MuJoCo's own quaternion convention
+        m = np.zeros(9)
+        mujoco.mju_quat2Mat(m, q[i])
+        np.testing.assert_allclose(mat[i], m.reshape(3, 3), atol=1e-12)
+    rpy, gyro = sem.observed_rpy_gyro(q, rng.normal(size=(64, 3)), np.zeros((64, 3)))
+    np.testing.assert_allclose(rpy, sem.trunk_rpy(mat), atol=1e-12)

@@ -157,7 +157,7 @@ def generate_bank(
         state, ctrl = _candidates(robot, rng, batch)
         final, block, stable = _settle(robot, state, ctrl, threads)
         r = sem.Readings.parse(block)
-        standing = sem.in_stand_band(r, robot.nominal_head_height)
+        standing = sem.in_stand_band(sem.head_height(r.head_z, r.feet_z), robot.nominal_head_height)
         keep = np.flatnonzero(stable & ~standing)[: size - have]
         kept_q.append(final[keep, 1 : 1 + robot.nq])
         kept_c.append(ctrl[keep])

@@ -222,12 +222,14 @@ class GetUpCore:
         blocks, ok = self.backend.step(self.ctrl, target, s.substeps, s.taps)
         delayed, lagged, final = (sem.Readings.parse(blocks[i]) for i in range(3))
         obs = sem.observation(final, delayed, lagged.q, target, action, self.imu_offset, s)
-        rew = sem.reward(final, action, self.prev_action, s)
+        h = sem.head_height(final.head_z, final.feet_z, s)
+        pitch = sem.trunk_pitch(final.trunk_quat)
+        rew = sem.reward(h, pitch, action, self.prev_action, final.self_contact, s)
         self.steps += 1
         ok = self.backend.asarray(ok)
-        terminated = sem.terminated(final, s) | ~ok
+        terminated = sem.terminated(pitch, final.gyro, s) | ~ok
         truncated = (self.steps >= s.max_steps) & ~terminated
-        band = sem.in_stand_band(final, self._nominal_h[robot], s) & ok
+        band = sem.in_stand_band(h, self._nominal_h[robot], s) & ok
         self.stand_step = xp.where(band & ~self.stand, self.steps, self.stand_step)
         self.stand = band
         success = self.stand & ~terminated

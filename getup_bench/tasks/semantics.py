@@ -75,12 +75,12 @@ def quat_to_mat(quat):
     """(N, 4) wxyz unit quaternions to (N, 3, 3) rotation matrices."""
     xp = array_namespace(quat)
     w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
-    rows = [
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ]
-    return xp.stack([xp.stack(r, axis=-1) for r in rows], axis=-2)
+    flat = [
+        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+    ]  # fmt: skip
+    return xp.reshape(xp.stack(flat, axis=-1), (-1, 3, 3))
 
 
 def euler_to_mat(rpy):
@@ -89,12 +89,12 @@ def euler_to_mat(rpy):
     cr, sr = xp.cos(rpy[:, 0]), xp.sin(rpy[:, 0])
     cp, sp = xp.cos(rpy[:, 1]), xp.sin(rpy[:, 1])
     cy, sy = xp.cos(rpy[:, 2]), xp.sin(rpy[:, 2])
-    rows = [
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ]
-    return xp.stack([xp.stack(r, axis=-1) for r in rows], axis=-2)
+    flat = [
+        cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
+        sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
+        -sp, cp * sr, cp * cr,
+    ]  # fmt: skip
+    return xp.reshape(xp.stack(flat, axis=-1), (-1, 3, 3))
 
 
 def trunk_rpy(mat):
@@ -104,6 +104,24 @@ def trunk_rpy(mat):
     pitch = -xp.atan2(mat[:, 2, 0], mat[:, 2, 2])
     yaw = xp.atan2(mat[:, 1, 0], mat[:, 0, 0])
     return xp.stack([roll, pitch, yaw], axis=-1)
+
+
+def trunk_rpy_from_quat(quat):
+    """:func:`trunk_rpy` of :func:`quat_to_mat`, computing only the five entries it reads."""
+    xp = array_namespace(quat)
+    w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
+    r22 = 1 - 2 * (x * x + y * y)
+    roll = xp.atan2(2 * (y * z + w * x), r22)
+    pitch = -xp.atan2(2 * (x * z - w * y), r22)
+    yaw = xp.atan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z))
+    return xp.stack([roll, pitch, yaw], axis=-1)
+
+
+def trunk_pitch(quat):
+    """The pitch of :func:`trunk_rpy` straight from (N, 4) wxyz quaternions (reward, termination)."""
+    xp = array_namespace(quat)
+    w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
+    return -xp.atan2(2 * (x * z - w * y), 1 - 2 * (x * x + y * y))
 
 
 def head_height(head_z, feet_z, sem: SemanticsV0 = V0):
@@ -119,55 +137,54 @@ def self_contact_force(contact_block):
     return xp.sum(xp.linalg.vector_norm(f, axis=-1), axis=-1)
 
 
-def observed_orientation(quat, gyro, imu_offset):
-    """The IMU's view: trunk rotation and gyro seen through a per-episode mounting offset."""
+def observed_rpy_gyro(quat, gyro, imu_offset):
+    """The IMU's view: trunk angles and gyro, seen through a per-episode mounting offset if any."""
     xp = array_namespace(quat)
-    mat = quat_to_mat(quat)
     if imu_offset is None:
-        return mat, gyro
+        return trunk_rpy_from_quat(quat), gyro
     off = euler_to_mat(imu_offset)
-    mat_obs = mat @ off
+    mat_obs = quat_to_mat(quat) @ off
     gyro_obs = xp.squeeze(xp.permute_dims(off, (0, 2, 1)) @ gyro[:, :, None], axis=-1)
-    return mat_obs, gyro_obs
+    return trunk_rpy(mat_obs), gyro_obs
 
 
 def observation(final: Readings, delayed: Readings, q_lagged, ctrl, prev_action, imu_offset, sem=V0):
     """The 27-D observation (uhg-spec §4), float32."""
     xp = array_namespace(ctrl)
-    mat, gyro = observed_orientation(delayed.trunk_quat, delayed.gyro, imu_offset)
+    rpy, gyro = observed_rpy_gyro(delayed.trunk_quat, delayed.gyro, imu_offset)
     qdot = (final.q - q_lagged) / sem.qdot_divisor
     h = head_height(delayed.head_z, delayed.feet_z, sem)
     obs = xp.concat(
-        [final.q, qdot, ctrl, trunk_rpy(mat), gyro, h[:, None], prev_action],
+        [final.q, qdot, ctrl, rpy, gyro, h[:, None], prev_action],
         axis=-1,
     )
     return xp.astype(obs, xp.float32)
 
 
-def reward(final: Readings, action, prev_action, sem=V0):
-    """Upstream's five reward terms (uhg-spec §5), from true (unoffset, undelayed) state."""
+def reward(h, pitch, action, prev_action, self_contact, sem=V0):
+    """Upstream's five reward terms (uhg-spec §5), from the true (unoffset, undelayed) state.
+
+    ``h``: head height (:func:`head_height`), ``pitch``: :func:`trunk_pitch`, ``self_contact``: the
+    contact block of the benchmark sensors.
+    """
     xp = array_namespace(action)
-    h = head_height(final.head_z, final.feet_z, sem)
-    pitch = trunk_rpy(quat_to_mat(final.trunk_quat))[:, 1]
     up = xp.exp(-10.0 * (h - sem.up_target) ** 2)
     upright = xp.where(h >= sem.pitch_gate_height, xp.exp(-10.0 * pitch**2), xp.zeros_like(h))
     effort = 0.1 * xp.exp(-xp.linalg.vector_norm(action, axis=-1))
     smooth = 0.05 * xp.exp(-xp.linalg.vector_norm(action - prev_action, axis=-1))
-    collision = 0.1 * xp.exp(-self_contact_force(final.self_contact))
+    collision = 0.1 * xp.exp(-self_contact_force(self_contact))
     return up + upright + effort + smooth + collision
 
 
-def terminated(final: Readings, sem=V0):
+def terminated(pitch, gyro, sem=V0):
     """|trunk pitch| > 135 deg or |pitch-axis gyro| > 7.5 rad/s (current values)."""
-    xp = array_namespace(final.gyro)
-    pitch = trunk_rpy(quat_to_mat(final.trunk_quat))[:, 1]
-    return (xp.abs(pitch) > sem.terminate_pitch) | (xp.abs(final.gyro[:, 1]) > sem.terminate_gyro)
+    xp = array_namespace(gyro)
+    return (xp.abs(pitch) > sem.terminate_pitch) | (xp.abs(gyro[:, 1]) > sem.terminate_gyro)
 
 
-def in_stand_band(final: Readings, nominal_head_height, sem=V0):
+def in_stand_band(h, nominal_head_height, sem=V0):
     """Head height within ±20 % of the robot's nominal standing head height."""
-    xp = array_namespace(final.head_z)
-    h = head_height(final.head_z, final.feet_z, sem)
+    xp = array_namespace(h)
     return xp.abs(h - nominal_head_height) / nominal_head_height < sem.success_band
 
 
