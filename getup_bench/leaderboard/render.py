@@ -70,8 +70,7 @@ def plot_loo(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
     for i, held in enumerate(ROBOTS):
         for j, robot in enumerate(ROBOTS):
             m[i, j] = _stat(chosen.get(loo_task(held)), robot)[0]
-    cmap = plt.get_cmap("viridis").copy()
-    cmap.set_bad("#dddddd")
+    cmap = plt.get_cmap("viridis").with_extremes(bad="#dddddd")
     im = ax.imshow(np.ma.masked_invalid(m), cmap=cmap, vmin=0, vmax=100)
     for i, held in enumerate(ROBOTS):
         entry = chosen.get(loo_task(held))

@@ -152,8 +152,9 @@ def submit(
     entry = store.make_entry(result, status="submitted", submitter={"name": name.strip(), "url": url},
                              submitted=now_iso(), policy=policy)  # fmt: skip
     with store.locked(directory):
-        board = store.load_board(directory, family)
-        for other in store.all_entries(directory):
+        boards = store.load_all(directory)
+        board = boards[family]
+        for other in (e for b in boards.values() for e in b["entries"]):
             if other["entry_id"] == entry["entry_id"]:
                 raise SubmissionError(
                     f"duplicate: this result is already on the leaderboard as entry {entry['entry_id']} "
