@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 import warnings
 from typing import Any
 
@@ -94,10 +95,18 @@ def make_core(
     banks: list[Bank] | None = None,
     train_bank_size: int | None = None,
     progress: bool = False,
+    bank_file: str | os.PathLike | None = None,
 ) -> tuple[TaskSpec, GetUpCore]:
-    """Build the batched task core (robots, banks, backend) of ``task`` for ``split``."""
+    """Build the batched task core (robots, banks, backend) of ``task`` for ``split``.
+
+    ``bank_file`` (from ``getup-bench banks import``) runs only that bank's robot, from its states.
+    """
     spec = resolve_spec(task, assets)
     robots = robots if robots is not None else task_robots(spec, split)
+    if bank_file is not None:
+        from getup_bench.tasks.bank_files import load_bank_file
+
+        robots, banks = load_bank_file(bank_file, robots)
     if banks is None:
         banks = task_banks(spec, robots, split, progress, train_size=train_bank_size)
     be = make_backend(backend, robots, num_envs, device=device)
@@ -142,7 +151,6 @@ class GetUpEnv(gym.Env):
         self.observation_space = OBSERVATION_SPACE
         self.action_space = ACTION_SPACE
         self.render_mode = render_mode
-        self._renderer = None
         self._started = False
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -182,17 +190,13 @@ class GetUpEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        from getup_bench.robots.render import render_frame
+        from getup_bench.robots.render import render_array
 
         robot = self.core.robots[int(_to_np(self.core.backend.env_robot)[0])]
-        self._renderer, frame = render_frame(robot, self.core.backend.get_qpos(0), self._renderer)
-        return frame
+        return render_array(robot, self.core.backend.get_qpos(0))
 
     def close(self):
         self.core.backend.close()
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
 
 
 class GetUpVectorEnv(VectorEnv):
@@ -204,7 +208,15 @@ class GetUpVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
-    def __init__(self, task_id: str | TaskSpec = "GetUp-Wolfgang-v0", num_envs: int = 16, **kwargs):
+    def __init__(
+        self,
+        task_id: str | TaskSpec = "GetUp-Wolfgang-v0",
+        num_envs: int = 16,
+        max_episode_steps: int | None = None,
+        **kwargs,
+    ):
+        if max_episode_steps not in (None, sem.V0.max_steps):  # gymnasium.make_vec passes the registered 100
+            raise ValueError(f"episodes last {sem.V0.max_steps} steps (semantics v0), got {max_episode_steps}")
         self.spec_task, self.core = make_core(task_id, num_envs, **kwargs)
         self.task_id = self.spec_task.id
         self.num_envs = num_envs
