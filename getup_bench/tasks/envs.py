@@ -215,8 +215,8 @@ class GetUpVectorEnv(VectorEnv):
         max_episode_steps: int | None = None,
         **kwargs,
     ):
-        if max_episode_steps not in (None, sem.V0.max_steps):  # gymnasium.make_vec passes the registered 100
-            raise ValueError(f"episodes last {sem.V0.max_steps} steps (semantics v0), got {max_episode_steps}")
+        if max_episode_steps not in (None, sem.V0.max_steps):  # make_vec passes the registered 100
+            raise ValueError(f"episodes last {sem.V0.max_steps} steps in v0, got {max_episode_steps}")
         self.spec_task, self.core = make_core(task_id, num_envs, **kwargs)
         self.task_id = self.spec_task.id
         self.num_envs = num_envs
