@@ -8,7 +8,7 @@ import sys
 
 # Modules under getup_bench.cli, each defining register(subparsers) that adds its commands and
 # sets ``func`` (called with the parsed args; returns an exit code).
-COMMAND_MODULES: tuple[str, ...] = ("robots", "assets", "compare", "submit", "leaderboard", "verify")
+COMMAND_MODULES: tuple[str, ...] = ("robots", "assets", "compare", "submit", "leaderboard", "verify", "sweep")
 
 
 class CliError(Exception):

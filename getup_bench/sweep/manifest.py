@@ -1,0 +1,210 @@
+"""The sweep manifest ``DIR/sweep.json``: every run's state, attempts, last error and timings."""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import os
+import time
+from collections import Counter
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from getup_bench._io import atomic_write_json
+from getup_bench.sweep.spec import Run, RunKey, SweepConfig
+
+MANIFEST = "sweep.json"
+FORMAT = "getup-bench-sweep/1"
+STATES = ("pending", "running", "done", "failed")
+ERROR_TAIL_CHARS = 2000
+
+
+class ManifestError(ValueError):
+    """A manifest that is unreadable, or a sweep that does not match the one already in DIR."""
+
+
+@dataclass
+class RunRecord:
+    """One run's state in the manifest (times are epoch seconds)."""
+
+    run: Run
+    state: str = "pending"
+    attempts: int = 0  # times started, over every invocation of the sweep
+    failures: int = 0  # failed attempts since the run was last (re)queued
+    error: str | None = None  # tail of the last failed attempt's output
+    started: float | None = None
+    finished: float | None = None
+    duration_s: float | None = None  # of the attempt that finished it
+    log: str | None = None  # relative to the sweep folder
+
+    @property
+    def key(self) -> RunKey:
+        return self.run.key
+
+    def to_json(self) -> dict[str, Any]:
+        k = self.run.key
+        return {
+            "task": k.task, "agent": k.agent, "preset": k.preset, "seed": k.seed,
+            "steps": self.run.steps, "run_args": list(self.run.run_args),
+            "state": self.state, "attempts": self.attempts, "failures": self.failures, "error": self.error,
+            "started": self.started, "finished": self.finished, "duration_s": self.duration_s, "log": self.log,
+        }  # fmt: skip
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> RunRecord:
+        run = Run(
+            RunKey(d["task"], d["agent"], d["preset"], int(d["seed"])), d["steps"], tuple(d["run_args"])
+        )
+        if d["state"] not in STATES:
+            raise ManifestError(f"{run.key.label}: unknown state {d['state']!r}")
+        return cls(
+            run, d["state"], int(d["attempts"]), int(d["failures"]), d.get("error"),
+            d.get("started"), d.get("finished"), d.get("duration_s"), d.get("log"),
+        )  # fmt: skip
+
+
+@dataclass
+class Manifest:
+    """All runs of a sweep folder, saved atomically after every change."""
+
+    out_dir: Path
+    name: str
+    records: dict[RunKey, RunRecord] = field(default_factory=dict)
+    created: float = field(default_factory=time.time)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def path(self) -> Path:
+        return self.out_dir / MANIFEST
+
+    @classmethod
+    def load(cls, out_dir: str | Path) -> Manifest:
+        out_dir = Path(out_dir)
+        path = out_dir / MANIFEST
+        try:
+            data = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise ManifestError(f"no sweep in {out_dir} ({MANIFEST} not found)") from None
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ManifestError(f"cannot read {path}: {exc}") from None
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            raise ManifestError(f"{path} is not a getup-bench sweep manifest ({FORMAT})")
+        try:
+            recs = [RunRecord.from_json(d) for d in data["runs"]]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ManifestError(f"{path}: malformed run entry ({exc!r})") from None
+        return cls(
+            out_dir,
+            data["name"],
+            {r.key: r for r in recs},
+            data.get("created", time.time()),
+            data.get("meta", {}),
+        )
+
+    @classmethod
+    def open(cls, out_dir: str | Path, config: SweepConfig) -> Manifest:
+        """The manifest of ``out_dir`` with the runs of ``config`` added (a new one if none).
+
+        A run already in the folder must have the same steps and run_args, or mixing budgets
+        under one result would go unnoticed.
+        """
+        out_dir = Path(out_dir)
+        m = cls.load(out_dir) if (out_dir / MANIFEST).exists() else cls(out_dir, config.name)
+        clashes = []
+        for run in config.runs:
+            rec = m.records.get(run.key)
+            if rec is None:
+                m.records[run.key] = RunRecord(run)
+            elif rec.run != run:
+                clashes.append(
+                    f"{run.key.label}: folder has steps={rec.run.steps} run_args={list(rec.run.run_args)}, "
+                    f"now steps={run.steps} run_args={list(run.run_args)}"
+                )
+        if clashes:
+            raise ManifestError(
+                f"{out_dir} holds a sweep with other settings for {len(clashes)} run(s); use another --out "
+                "or the same settings:\n  " + "\n  ".join(clashes[:10])
+            )
+        return m
+
+    def save(self) -> Path:
+        runs = sorted(self.records.values(), key=lambda r: r.key)
+        return atomic_write_json(
+            self.path,
+            {
+                "format": FORMAT,
+                "name": self.name,
+                "created": self.created,
+                "updated": time.time(),
+                "counts": self.counts(),
+                "meta": self.meta,
+                "runs": [r.to_json() for r in runs],
+            },
+        )
+
+    def counts(self) -> dict[str, int]:
+        c = Counter(r.state for r in self.records.values())
+        return {s: c.get(s, 0) for s in STATES}
+
+    def select(self, keys: set[RunKey] | None = None, state: str | None = None) -> list[RunRecord]:
+        return sorted(
+            (
+                r
+                for k, r in self.records.items()
+                if (keys is None or k in keys) and (state is None or r.state == state)
+            ),
+            key=lambda r: r.key,
+        )
+
+    def eta_s(self, workers: int, keys: set[RunKey] | None = None) -> float | None:
+        """Mean finished-run duration × runs left / workers (``None`` before the first run ends)."""
+        recs = self.select(keys)
+        done = [r.duration_s for r in recs if r.state == "done" and r.duration_s is not None]
+        if not done:
+            return None
+        left = sum(r.state in ("pending", "running") for r in recs)
+        return sum(done) / len(done) * left / max(1, workers)
+
+
+@contextlib.contextmanager
+def exclusive(out_dir: Path) -> Iterator[None]:
+    """Hold an exclusive lock on the sweep folder (one sweep process per folder at a time)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fd = os.open(out_dir / ".sweep.lock", os.O_CREAT | os.O_RDWR, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ManifestError(
+                f"another sweep is running in {out_dir} (it holds {out_dir}/.sweep.lock)"
+            ) from None
+        yield
+    finally:
+        os.close(fd)
+
+
+def is_locked(out_dir: Path) -> bool:
+    """Whether a sweep process holds ``out_dir`` now."""
+    try:
+        fd = os.open(out_dir / ".sweep.lock", os.O_RDWR)
+    except FileNotFoundError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)
+    return False
+
+
+def format_duration(s: float | None) -> str:
+    if s is None:
+        return "?"
+    s = int(round(s))
+    h, rem = divmod(s, 3600)
+    m, sec = divmod(rem, 60)
+    return f"{h}h{m:02d}m" if h else (f"{m}m{sec:02d}s" if m else f"{sec}s")

@@ -1,0 +1,172 @@
+"""The sweep report ``DIR/report.md``: progress, failures, results vs the paper, plots."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+from getup_bench._io import atomic_write_bytes, atomic_write_text
+from getup_bench.results import ResultError, load_result
+from getup_bench.results.compare import compare_results
+from getup_bench.sweep.manifest import Manifest, format_duration
+from getup_bench.sweep.spec import RunKey
+
+
+def reported_rows() -> tuple[dict[str, dict[str, Any]], str]:
+    """The paper's rows by task id, from the leaderboards' ``reported`` entries, else from
+    paper-results.json; ``({}, why)`` when neither is available."""
+    try:
+        from getup_bench.leaderboard import paper, store
+    except ImportError as exc:
+        return {}, f"leaderboard package unavailable ({exc})"
+    try:
+        rows = {
+            e["task"]["id"]: e for e in store.all_entries(store.default_dir()) if e["status"] == "reported"
+        }
+    except (OSError, ValueError):
+        rows = {}
+    if rows:
+        return rows, f"reported entries of {store.default_dir()}"
+    path = paper.default_paper_path()
+    if not path.exists():
+        return {}, f"no reported leaderboard entries and no {path}"
+    return {r["task"]["id"]: r for r in paper.paper_results(json.loads(path.read_text()))}, str(path)
+
+
+def _primary(task: dict[str, Any]) -> list[str]:
+    """The robots a task is ranked on (the leaderboard's rule)."""
+    try:
+        from getup_bench.leaderboard.store import primary_robots
+    except ImportError:
+        return list(task["zero_shot_robots"] or task["eval_robots"])
+    return primary_robots(task)[1]
+
+
+def _pct(v: float | None) -> str:
+    return "—" if v is None else f"{100 * v:.1f}"
+
+
+def _ci(ci: list[float] | None) -> str:
+    return "—" if not ci else f"[{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]"
+
+
+def _results_table(
+    results: dict[tuple[str, str, str], dict[str, Any]], paper: dict[str, dict[str, Any]]
+) -> list[str]:
+    lines = [
+        "| task | agent | seeds | robot | success % | 95% CI | paper % | paper 95% CI | Δ pp | Welch p |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for (task, agent, preset), res in sorted(results.items()):
+        ref = paper.get(task)
+        cmp = {}
+        if ref is not None:
+            try:
+                cmp = {r.robot: r for r in compare_results(res, ref).robots}
+            except ResultError:
+                cmp = {}
+        for robot in _primary(res["task"]):
+            row = res["summary"].get(robot)
+            if row is None:
+                continue
+            c = cmp.get(robot)
+            pref = ref["summary"].get(robot) if ref is not None else None
+            zs = " (zero-shot)" if row["zero_shot"] else ""
+            lines.append(
+                f"| {task} | {agent}-{preset} | {row['n_seeds']} | {robot}{zs} | {_pct(row['mean'])} | "
+                f"{_ci(row['ci95'])} | {_pct(pref['mean']) if pref else '—'} | {_ci(pref['ci95']) if pref else '—'} | "
+                f"{f'{100 * c.diff:+.1f}' if c else '—'} | {f'{c.p:.3g}' if c and c.p is not None else '—'} |"
+            )
+    return lines
+
+
+def _plots(
+    out_dir: Path, results: dict[tuple[str, str, str], dict[str, Any]], paper: dict[str, Any]
+) -> list[str]:
+    """LOO heat-map, scaling curves, specialist vs shared (the leaderboard's plot functions)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from getup_bench.leaderboard.render import plot_loo, plot_scaling, plot_shared
+    except ImportError as exc:
+        return [f"_Plots skipped: {exc}._"]
+    by_agent: dict[str, dict[str, dict[str, Any]]] = defaultdict(dict)
+    for (task, agent, preset), res in results.items():
+        by_agent[f"{agent}-{preset}"][task] = res
+    lines = []
+    for fam, fn, name, needs in (
+        ("loo", plot_loo, "loo_heatmap.png", "GetUp-LOO-"),
+        ("scale", plot_scaling, "scaling.png", "GetUp-Scale-"),
+        ("shared", plot_shared, "specialist_vs_shared.png", "GetUp-LOO-Wolfgang"),
+    ):
+        shown = [
+            (label, chosen)
+            for label, chosen in sorted(by_agent.items())
+            if any(t.startswith(needs) for t in chosen)
+        ]
+        if shown and paper:
+            shown.append(("paper", paper))
+        for label, chosen in shown:
+            path = out_dir / "plots" / label / name
+            atomic_write_bytes(path, fn(chosen, "Paper (reported)" if chosen is paper else f"Sweep: {label}"))
+            lines.append(f"![{fam}: {label}]({path.relative_to(out_dir)})")
+    return lines
+
+
+def write_report(m: Manifest, keys: set[RunKey] | None = None) -> Path:
+    """Write ``report.md`` (and ``plots/``) for the runs of the sweep in ``m.out_dir``."""
+    recs = m.select(keys)
+    c = {s: sum(r.state == s for r in recs) for s in ("done", "running", "failed", "pending")}
+    durations = [r.duration_s for r in recs if r.state == "done" and r.duration_s is not None]
+    groups = sorted({r.key.group for r in recs if r.state == "done"})
+    results = {}
+    for task, agent, preset in groups:
+        path = m.out_dir / task / f"{agent}-{preset}" / "result.json"
+        if path.exists():
+            results[(task, agent, preset)] = load_result(path)
+    paper, source = reported_rows()
+    now = _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
+    lines = [
+        f"# Sweep report: {m.name}",
+        "",
+        f"Generated {now} by `getup-bench sweep`. Folder: `{m.out_dir}`.",
+        "",
+        f"- runs: {len(recs)} ({c['done']} done, {c['failed']} failed, {c['pending']} pending, {c['running']} running)",
+        f"- run time: {format_duration(sum(durations))} in total, "
+        f"{format_duration(sum(durations) / len(durations) if durations else None)} per run on average",
+        f"- engine: {m.meta.get('engine', '?')}, workers: {m.meta.get('workers', '?')}",
+        f"- paper rows: {source}",
+        "",
+    ]
+    if c["failed"]:
+        lines += ["## Failed runs", "", "| run | attempts | last error (tail) |", "|---|---|---|"]
+        for r in recs:
+            if r.state == "failed":
+                err = (r.error or "").strip().splitlines()
+                tail = " ⏎ ".join(err[-3:]).replace("|", "\\|")[:300]
+                lines.append(f"| {r.key.label} | {r.attempts} | {tail} |")
+        lines += ["", "Logs: `logs/<task>/<agent>-<preset>/seed-<k>.log`.", ""]
+    lines += ["## Results", ""]
+    if results:
+        lines += [
+            "Per task and agent, on the task's ranking robot(s) (specialist: its robot; LOO: the held-out, "
+            "zero-shot robot; scaling: the zero-shot target), against the paper's reported row. Δ and Welch's "
+            "p compare this sweep's per-seed rates with the paper's. The paper ran on the upstream environment, "
+            "so the difference mixes method and environment.",
+            "",
+            *_results_table(results, paper),
+            "",
+            "Merged results (one per task and agent, for `getup-bench submit`): "
+            "`<task>/<agent>-<preset>/result.json`.",
+            "",
+        ]
+        plots = _plots(m.out_dir, results, paper)
+        if plots:
+            lines += ["## Plots", "", *[p + "\n" for p in plots]]
+    else:
+        lines += ["No run has finished yet.", ""]
+    return atomic_write_text(m.out_dir / "report.md", "\n".join(lines).rstrip() + "\n")
