@@ -87,6 +87,12 @@ class Agent(abc.ABC):
     def default_steps(self, preset: str | None) -> int:
         return int(getattr(self.preset(preset), "steps", 0))
 
+    def resolve_backend(self, preset: str | None, backend: str | None) -> str:
+        """``backend``, else the preset's (``"mujoco"`` unless the preset names one)."""
+        backend = backend or getattr(self.preset(preset), "backend", "mujoco")
+        self.check_backend(backend)
+        return backend
+
     def check_backend(self, backend: str) -> None:
         if backend not in self.backends:
             raise AgentError(

@@ -1,0 +1,337 @@
+"""PPO through rsl-rl 5.x (``OnPolicyRunner``) on the batched task, CPU (MuJoCo) or GPU (Warp).
+
+:class:`RslRlVecEnv` wraps :class:`~getup_bench.tasks.core.GetUpCore` as an rsl-rl ``VecEnv``:
+observations are a ``TensorDict`` with one group ``"policy"`` (27 floats), finished episodes reset
+in the same step, ``extras["time_outs"]`` marks truncations (PPO bootstraps them) and
+``extras["log"]`` carries the episode success rate and time-to-stand of the episodes that ended.
+
+Action convention: the Gaussian policy acts in normalized units; the env applies
+``2*pi * clip(raw, -1, 1)`` rad/s. The deterministic policy (and its ONNX export) is
+``2*pi * clip(mean, -1, 1)`` rad/s, so an exported PPO policy needs no ``--action-scale``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import math
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+from rsl_rl.env import VecEnv
+from rsl_rl.runners import OnPolicyRunner
+from rsl_rl.utils import resolve_class
+from tensordict import TensorDict
+
+from getup_bench.agents.base import (
+    ACT_DIM,
+    OBS_DIM,
+    VMAX,
+    Agent,
+    AgentError,
+    Policy,
+    ProgressBar,
+    export_torch_onnx,
+    save_atomically,
+)
+from getup_bench.tasks.core import GetUpCore
+from getup_bench.tasks.envs import make_core
+from getup_bench.tasks.spec import TaskSpec
+
+
+class RslRlVecEnv(VecEnv):
+    """rsl-rl ``VecEnv`` over a :class:`GetUpCore` (torch tensors on the backend's device)."""
+
+    def __init__(self, core: GetUpCore, task_id: str):
+        self.core = core
+        self.num_envs = core.backend.num_envs
+        self.num_actions = ACT_DIM
+        self.max_episode_length = int(core.sem.max_steps)
+        self._torch_backend = core.xp.__name__.endswith("torch")
+        self.device = torch.device(core.backend.device if self._torch_backend else "cpu")
+        self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
+        self.cfg = {"task": task_id, "backend": core.backend.name, "num_envs": self.num_envs}
+        self.finished: list[torch.Tensor] = []  # success flags of ended episodes (for progress)
+        self._obs = self._tensor(core.reset(np.arange(self.num_envs)))
+
+    def _tensor(self, x: Any) -> torch.Tensor:
+        t = x if isinstance(x, torch.Tensor) else torch.from_numpy(np.asarray(x))
+        return t.to(self.device, torch.float32)
+
+    def _mask(self, x: Any) -> torch.Tensor:
+        t = x if isinstance(x, torch.Tensor) else torch.from_numpy(np.asarray(x))
+        return t.to(self.device).bool()
+
+    def get_observations(self) -> TensorDict:
+        return TensorDict({"policy": self._obs}, batch_size=[self.num_envs], device=self.device)
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        act = actions.clamp(-1.0, 1.0) * VMAX
+        res = self.core.step(act.double() if self._torch_backend else act.double().cpu().numpy())
+        obs, rew = self._tensor(res.obs), self._tensor(res.reward)
+        term, trunc = self._mask(res.terminated), self._mask(res.truncated)
+        done = term | trunc
+        self.episode_length_buf += 1
+        extras: dict[str, Any] = {"time_outs": trunc.float()}
+        ids = torch.nonzero(done).flatten()
+        if ids.numel():
+            fresh = self.core.reset(ids if self._torch_backend else ids.cpu().numpy())
+            obs[ids] = self._tensor(fresh)
+            self.episode_length_buf[ids] = 0
+            success = self._mask(res.success)[ids]
+            tts = self._tensor(res.time_to_stand)[ids][success]
+            extras["log"] = {"Episode/success_rate": success.float()}
+            if tts.numel():
+                extras["log"]["Episode/time_to_stand_s"] = tts
+            self.finished.append(success.cpu())
+        self._obs = obs
+        return self.get_observations(), rew, done.long(), extras
+
+    def close(self) -> None:
+        self.core.backend.close()
+
+
+# --- presets ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PPOPreset:
+    """rsl-rl PPO hyperparameters. ``steps`` counts transitions (all envs)."""
+
+    steps: int = 2_000_000
+    num_envs: int = 64
+    backend: str = "mujoco"
+    device: str = "cpu"
+    num_steps_per_env: int = 24
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    learning_rate: float = 1e-3
+    schedule: str = "adaptive"
+    desired_kl: float = 0.01
+    entropy_coef: float = 0.005
+    gamma: float = 0.99
+    lam: float = 0.95
+    clip_param: float = 0.2
+    value_loss_coef: float = 1.0
+    max_grad_norm: float = 1.0
+    hidden_dims: tuple[int, ...] = (512, 256, 128)
+    activation: str = "elu"
+    obs_normalization: bool = True
+    init_std: float = 0.5  # in normalized action units (x 2*pi rad/s)
+    save_interval: int = 50  # iterations between checkpoints
+    action_convention: str = field(default="2*pi*clip(raw,-1,1)", compare=False)
+
+    def actor_cfg(self) -> dict[str, Any]:
+        return {
+            "class_name": "MLPModel",
+            "hidden_dims": list(self.hidden_dims),
+            "activation": self.activation,
+            "obs_normalization": self.obs_normalization,
+            "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": self.init_std},
+        }
+
+    def runner_cfg(self) -> dict[str, Any]:
+        critic = self.actor_cfg()
+        del critic["distribution_cfg"]
+        return {
+            "num_steps_per_env": self.num_steps_per_env,
+            "save_interval": self.save_interval,
+            "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
+            "logger": "tensorboard",
+            "check_for_nan": True,
+            "algorithm": {
+                "class_name": "PPO",
+                "num_learning_epochs": self.num_learning_epochs,
+                "num_mini_batches": self.num_mini_batches,
+                "learning_rate": self.learning_rate,
+                "schedule": self.schedule,
+                "desired_kl": self.desired_kl,
+                "entropy_coef": self.entropy_coef,
+                "gamma": self.gamma,
+                "lam": self.lam,
+                "clip_param": self.clip_param,
+                "value_loss_coef": self.value_loss_coef,
+                "max_grad_norm": self.max_grad_norm,
+            },
+            "actor": self.actor_cfg(),
+            "critic": critic,
+        }
+
+
+# --- policy ----------------------------------------------------------------------------------
+def _build_actor(actor_cfg: dict[str, Any]) -> torch.nn.Module:
+    cls, kw = resolve_class(actor_cfg)
+    obs = TensorDict({"policy": torch.zeros(1, OBS_DIM)}, batch_size=[1])
+    return cls(obs, {"actor": ["policy"]}, "actor", ACT_DIM, **kw)
+
+
+class _DeterministicPPO(torch.nn.Module):
+    """``obs -> 2*pi * clip(mean, -1, 1)``: normalizer, MLP and the distribution's mean."""
+
+    def __init__(self, actor: torch.nn.Module):
+        super().__init__()
+        self.obs_normalizer = copy.deepcopy(actor.obs_normalizer).cpu()
+        self.mlp = copy.deepcopy(actor.mlp).cpu()
+        self.head = actor.distribution.as_deterministic_output_module()
+        self.eval()
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.head(self.mlp(self.obs_normalizer(obs))).clamp(-1.0, 1.0) * VMAX
+
+
+class PPOPolicy(Policy):
+    """A trained rsl-rl actor (weights + config, loaded with ``torch.load(weights_only=True)``)."""
+
+    suffix = ".pt"
+
+    def __init__(self, actor: torch.nn.Module, actor_cfg: dict[str, Any], env_steps: int | None = None):
+        self.actor_cfg = actor_cfg
+        self.state_dict = {k: v.detach().cpu().clone() for k, v in actor.state_dict().items()}
+        self.net = _DeterministicPPO(actor)
+        self.env_steps = env_steps
+
+    @torch.no_grad()
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self.net(torch.as_tensor(np.asarray(obs, dtype=np.float32))).numpy()
+
+    def save(self, path: str | os.PathLike) -> Path:
+        data = {"actor_cfg": self.actor_cfg, "actor_state_dict": self.state_dict, "env_steps": self.env_steps}
+        return save_atomically(path, lambda f: torch.save(data, f))
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> PPOPolicy:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+        actor = _build_actor(data["actor_cfg"])
+        actor.load_state_dict(data["actor_state_dict"])
+        return cls(actor, data["actor_cfg"], data.get("env_steps"))
+
+    def export_onnx(self, path: str | os.PathLike) -> Path:
+        return export_torch_onnx(self.net, path)
+
+
+# --- runner ----------------------------------------------------------------------------------
+class _Runner(OnPolicyRunner):
+    """OnPolicyRunner whose checkpoints are written atomically and count completed iterations."""
+
+    def save(self, path: str, infos: dict | None = None) -> None:
+        saved = self.alg.save()
+        saved["iter"] = self.current_learning_iteration
+        saved["infos"] = {"completed_iterations": self.current_learning_iteration + 1, **(infos or {})}
+        save_atomically(path, lambda f: torch.save(saved, f))
+
+
+def _latest_checkpoint(out: Path) -> Path | None:
+    found = [
+        (int(m.group(1)), p)
+        for p in out.glob("model_*.pt")
+        if (m := re.fullmatch(r"model_(\d+)\.pt", p.name))
+    ]
+    return max(found)[1] if found else None
+
+
+class PPOAgent(Agent):
+    """PPO (rsl-rl 5.x), for massively parallel simulation on the Warp backend (or CPU)."""
+
+    name = "ppo"
+    policy_class = PPOPolicy
+    default_preset = "fast"
+    backends = ("mujoco", "warp")
+    presets: ClassVar[dict[str, Any]] = {
+        "fast": PPOPreset(
+            steps=200_000, num_envs=16, num_steps_per_env=64, hidden_dims=(256, 128), save_interval=20
+        ),
+        "gpu": PPOPreset(
+            steps=100_000_000,
+            num_envs=4096,
+            backend="warp",
+            device="cuda",
+            num_steps_per_env=24,
+            num_mini_batches=4,
+            num_learning_epochs=5,
+            learning_rate=1e-3,
+            entropy_coef=0.005,
+            hidden_dims=(512, 256, 128),
+            save_interval=100,
+        ),
+    }
+
+    def hyperparameters(self, preset: str | None, num_envs: int | None = None) -> dict[str, Any]:
+        hp = super().hyperparameters(preset, num_envs)
+        hp["runner_cfg"] = self.preset(preset).runner_cfg()
+        return hp
+
+    def train(
+        self,
+        spec: TaskSpec,
+        steps: int,
+        seed: int,
+        out_dir: str | os.PathLike,
+        *,
+        backend: str | None = None,
+        device: str | None = None,
+        num_envs: int | None = None,
+        preset: str | None = None,
+        progress: bool = True,
+        resume: bool = True,
+        train_bank_size: int | None = None,
+    ) -> Policy:
+        p = self.preset(preset)
+        backend = backend or p.backend
+        self.check_backend(backend)
+        device = device or (p.device if backend == p.backend else "cpu")
+        if backend == "mujoco" and device != "cpu":
+            raise AgentError("the mujoco backend steps on the CPU; use --backend warp for --device cuda")
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        n = num_envs or p.num_envs
+        per_iter = n * p.num_steps_per_env
+        iterations = max(1, math.ceil(steps / per_iter))
+        torch.manual_seed(seed)
+        _, core = make_core(
+            spec,
+            n,
+            backend=backend,
+            device=None if backend == "mujoco" else device,
+            seed=seed,
+            train_bank_size=train_bank_size,
+        )
+        env = RslRlVecEnv(core, spec.id)
+        # rsl-rl prints a block per iteration: it goes to rsl_rl.log, the progress bar to stderr
+        with open(out / "rsl_rl.log", "a", encoding="utf-8") as log, contextlib.redirect_stdout(log):
+            try:
+                policy = self._learn(env, p, out, iterations, seed, progress, resume)
+            finally:
+                env.close()
+        return PPOPolicy(policy, p.actor_cfg(), env_steps=iterations * per_iter)
+
+    @staticmethod
+    def _learn(
+        env: RslRlVecEnv, p: PPOPreset, out: Path, iterations: int, seed: int, progress: bool, resume: bool
+    ) -> torch.nn.Module:
+        per_iter = env.num_envs * p.num_steps_per_env
+        runner = _Runner(env, p.runner_cfg(), log_dir=str(out), device=str(env.device))
+        done = 0
+        ckpt = _latest_checkpoint(out) if resume else None
+        if ckpt is not None:
+            infos = runner.load(str(ckpt), map_location=str(env.device)) or {}
+            done = int(infos.get("completed_iterations", runner.current_learning_iteration + 1))
+            runner.current_learning_iteration = done
+        bar = ProgressBar(iterations * per_iter, f"ppo seed {seed}", progress, initial=done * per_iter)
+        log_iteration = runner.logger.log
+
+        def log_and_advance(*args, **kwargs) -> None:
+            log_iteration(*args, **kwargs)
+            ended = torch.cat(env.finished).numpy() if env.finished else None
+            env.finished.clear()
+            bar.update(per_iter, ended)
+
+        runner.logger.log = log_and_advance
+        try:
+            if iterations > done:
+                runner.learn(iterations - done)
+        finally:
+            bar.close()
+        return runner.get_inference_policy("cpu")
