@@ -1,0 +1,261 @@
+"""Built-in parametric robots: fidelity to the upstream figures, stability, mirror symmetry, sampler."""
+
+from __future__ import annotations
+
+import copy
+import re
+
+import mujoco
+import numpy as np
+import pytest
+
+from getup_bench.robots import BUILTIN_ROBOTS, Robot, build_robot, builtin, sample_morphology
+from getup_bench.robots.params import BUILTIN_PARAMS
+from getup_bench.robots.robot import PITCH_DOFS, head_height_at
+
+PRIMITIVES = {
+    int(t) for t in (mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_SPHERE)
+}
+SEGMENTS = {
+    "thigh_hip_pitch_to_knee_m": ("left_hip_pitch", "left_knee"),
+    "shank_knee_to_ankle_pitch_m": ("left_knee", "left_ankle_pitch"),
+    "upper_arm_shoulder_pitch_to_elbow_m": ("left_shoulder_pitch", "left_elbow"),
+}
+N_SAMPLES = 20
+
+
+def _id(m: mujoco.MjModel, kind, name: str) -> int:
+    i = mujoco.mj_name2id(m, kind, name)
+    assert i >= 0, name
+    return i
+
+
+def _anchor(m, d, joint: str) -> np.ndarray:
+    return d.xanchor[_id(m, mujoco.mjtObj.mjOBJ_JOINT, joint)]
+
+
+def _site(m, d, site: str) -> np.ndarray:
+    return d.site_xpos[_id(m, mujoco.mjtObj.mjOBJ_SITE, site)]
+
+
+def _forearm_reach(m, d) -> float:
+    """Elbow anchor to the farthest point of the left forearm's geoms."""
+    elbow = _anchor(m, d, "left_elbow")
+    body = _id(m, mujoco.mjtObj.mjOBJ_BODY, "left_forearm")
+    reach = 0.0
+    for g in np.flatnonzero(m.geom_bodyid == body):
+        assert m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE
+        ends = d.geom_xpos[g] + np.outer([-1, 1], m.geom_size[g, 1] * d.geom_xmat[g].reshape(3, 3)[:, 2])
+        reach = max(reach, np.linalg.norm(ends - elbow, axis=1).max() + m.geom_size[g, 0])
+    return reach
+
+
+def _tilt_deg(d: mujoco.MjData, robot: Robot) -> float:
+    return float(np.degrees(np.arccos(np.clip(d.xmat[robot.trunk_body][8], -1.0, 1.0))))
+
+
+def _warnings(d: mujoco.MjData) -> list[int]:
+    return [i for i in range(len(d.warning)) if d.warning[i].number > 0]
+
+
+def _self_contacts(m, d) -> list[tuple[str, str]]:
+    c = d.contact[: d.ncon]
+    pairs = zip(c.geom1, c.geom2, strict=True)
+    return [(m.geom(a).name, m.geom(b).name) for a, b in pairs if 0 not in (a, b)]
+
+
+def _check_stands(robot: Robot) -> None:
+    """Passive 2 s stand from the nominal pose holding the reset targets."""
+    m = robot.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = robot.nominal_qpos
+    d.ctrl[:] = robot.hold_ctrl()
+    mujoco.mj_step(m, d, nstep=1000)
+    assert _tilt_deg(d, robot) < 20.0
+    assert head_height_at(m, d.qpos) > 0.8 * robot.nominal_head_height
+    assert not _warnings(d)
+
+
+def _check_settles(robot: Robot, seed: int) -> None:
+    """Dropped lying (trunk pitched 90 deg, 0.3 m up) with random targets, it comes to rest within 3 s."""
+    m = robot.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = robot.nominal_qpos
+    d.qpos[2] = 0.3
+    d.qpos[3:7] = [np.cos(np.pi / 4), 0.0, np.sin(np.pi / 4), 0.0]
+    mujoco.mj_forward(m, d)
+    assert d.ncon == 0, "starts clear of the floor"
+    lo, hi = m.actuator_ctrlrange.T
+    limited = m.actuator_ctrllimited == 1
+    rng = np.random.default_rng(seed)
+    d.ctrl[:] = rng.uniform(np.where(limited, lo, -1.0), np.where(limited, hi, 1.0))
+    mujoco.mj_step(m, d, nstep=1500)
+    assert np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()
+    assert not _warnings(d)
+    assert d.qpos[2] < 0.3 and d.ncon > 0, "fell onto the floor"
+    assert np.abs(d.qvel).max() < 0.3, "at rest"
+
+
+# ------------------------------------------------------------------------------------------- API
+
+
+def test_builtin_names_and_cache() -> None:
+    assert BUILTIN_ROBOTS == ("bez1", "op3_rot", "bez2", "bez3", "sigmaban", "wolfgang", "nugus")
+    assert set(BUILTIN_PARAMS) == set(BUILTIN_ROBOTS)
+    assert builtin("wolfgang") is builtin("wolfgang")
+    r = builtin("wolfgang")
+    assert (r.name, r.source) == ("wolfgang", "builtin")
+    with pytest.raises(ValueError, match=r"did you mean wolfgang.*valid: bez1, op3_rot"):
+        builtin("wolfgan")
+    with pytest.raises(ValueError, match="valid: bez1"):
+        builtin("asimo")
+
+
+# -------------------------------------------------------------------------------------- fidelity
+
+
+@pytest.mark.parametrize("name", BUILTIN_ROBOTS)
+def test_fidelity(name: str, robot_figures: dict) -> None:
+    fig = robot_figures[name]
+    kin = fig["kinematics_qpos0"]
+    robot = builtin(name)
+    m = robot.model
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+
+    assert robot.total_mass == pytest.approx(fig["total_mass_kg"], rel=0.02)
+    assert robot.nominal_head_height == pytest.approx(kin["qpos0_head_height_env_formula_m"], rel=0.03)
+    seg = kin["segments"]
+    for key, (a, b) in SEGMENTS.items():
+        assert np.linalg.norm(_anchor(m, d, a) - _anchor(m, d, b)) == pytest.approx(seg[key], rel=0.05), key
+    assert _forearm_reach(m, d) == pytest.approx(seg["forearm_elbow_to_farthest_geom_point_m"], rel=0.05)
+    mid = {
+        j: 0.5 * (_anchor(m, d, f"left_{j}") + _anchor(m, d, f"right_{j}"))
+        for j in ("hip_pitch", "shoulder_pitch")
+    }
+    torso = np.linalg.norm(mid["shoulder_pitch"] - mid["hip_pitch"])
+    assert torso == pytest.approx(seg["torso_hip_pitch_mid_to_shoulder_pitch_mid_m"], rel=0.05)
+
+    assert m.nu == fig["nu"]
+    for dof, sides in fig["pitch_dofs"].items():
+        up = sides["left"]
+        a = _id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"left_{dof}")
+        j = m.actuator_trnid[a, 0]
+        v = m.jnt_dofadr[j]
+        np.testing.assert_allclose(m.actuator_ctrlrange[a], up["ctrlrange_rad"], atol=1e-6, err_msg=dof)
+        np.testing.assert_allclose(m.actuator_forcerange[a], up["forcerange_Nm"], atol=1e-6, err_msg=dof)
+        assert m.actuator_gainprm[a, 0] == pytest.approx(up["kp"], abs=1e-6)
+        np.testing.assert_allclose(m.actuator_biasprm[a, :3], [0.0, -up["kp"], -up["kv"]], atol=1e-6)
+        assert bool(m.actuator_forcelimited[a]) == up["forcelimited"]
+        assert m.dof_damping[v] == pytest.approx(up["damping"], abs=1e-6)
+        assert m.dof_armature[v] == pytest.approx(up["armature"], abs=1e-6)
+        assert m.dof_frictionloss[v] == pytest.approx(up["frictionloss"], abs=1e-6)
+        np.testing.assert_allclose(d.xaxis[j], up["axis_world_at_qpos0"], atol=0.01)
+        assert not m.jnt_limited[j] or up["joint_limited"]
+
+
+@pytest.mark.parametrize("name", BUILTIN_ROBOTS)
+def test_model_structure(name: str) -> None:
+    robot = builtin(name)
+    m = robot.model
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    assert m.geom_type[0] == mujoco.mjtGeom.mjGEOM_PLANE and m.geom(0).name == "floor"
+    np.testing.assert_allclose(m.geom_friction[0], [1.0, 0.005, 0.0001])
+    robot_geoms = np.arange(1, m.ngeom)
+    assert {int(t) for t in m.geom_type[robot_geoms]} <= PRIMITIVES and m.ngeom <= 16
+    assert (m.geom_contype[robot_geoms] == 1).all() and (m.geom_conaffinity[robot_geoms] == 1).all()
+    assert m.opt.timestep == 0.002 and m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
+    assert m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and m.opt.iterations == 100
+    assert (m.actuator_biastype == mujoco.mjtBias.mjBIAS_AFFINE).all()
+    np.testing.assert_allclose(m.actuator_biasprm[:, 1], -m.actuator_gainprm[:, 0])
+    # standing at qpos0: trunk and its site world-aligned, soles on the floor, no self-contact
+    np.testing.assert_allclose(
+        d.site_xmat[_id(m, mujoco.mjtObj.mjOBJ_SITE, "trunk")], np.eye(3).ravel(), atol=1e-9
+    )
+    signs = np.array(np.meshgrid(*[[-1, 1]] * 3)).reshape(3, -1).T
+    for side in ("left", "right"):
+        g = _id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{side}_foot")
+        corners = d.geom_xpos[g] + (signs * m.geom_size[g]) @ d.geom_xmat[g].reshape(3, 3).T
+        assert corners[:, 2].min() == pytest.approx(0.0, abs=1e-6), side
+    assert _self_contacts(m, d) == []
+    assert np.array_equal(robot.nominal_qpos, m.qpos0)
+
+
+@pytest.mark.parametrize("name", BUILTIN_ROBOTS)
+def test_passive_stand(name: str) -> None:
+    _check_stands(builtin(name))
+
+
+@pytest.mark.parametrize("name", BUILTIN_ROBOTS)
+def test_settles_from_lying(name: str) -> None:
+    _check_settles(builtin(name), seed=BUILTIN_ROBOTS.index(name))
+
+
+@pytest.mark.parametrize("name", BUILTIN_ROBOTS)
+def test_mirror_symmetry(name: str) -> None:
+    """The same ctrl on left and right pitch actuators gives a mirror-symmetric pose (in the air)."""
+    robot = builtin(name)
+    m = robot.model
+    lo, hi = m.actuator_ctrlrange[robot.pitch_actuators[0]].T  # bez3: upstream range, not enforced
+    np.testing.assert_array_equal(
+        m.actuator_ctrlrange[robot.pitch_actuators[0]], m.actuator_ctrlrange[robot.pitch_actuators[1]]
+    )
+    d = mujoco.MjData(m)
+    d.qpos[:] = robot.nominal_qpos
+    d.qpos[2] = 3.0
+    ctrl = robot.hold_ctrl()
+    target = np.random.default_rng(1).uniform(lo, hi)
+    ctrl[robot.pitch_actuators[0]] = target
+    ctrl[robot.pitch_actuators[1]] = target
+    d.ctrl[:] = ctrl
+    m_free = copy.copy(m)
+    m_free.opt.gravity[:] = 0.0
+    mujoco.mj_step(m_free, d, nstep=1500)
+    np.testing.assert_allclose(d.qpos[robot.pitch_qpos[0]], d.qpos[robot.pitch_qpos[1]], atol=1e-4)
+    trunk_pos, trunk_rot = d.xpos[robot.trunk_body], d.xmat[robot.trunk_body].reshape(3, 3)
+    for part in ("foot", "hand"):
+        left, right = ((_site(m, d, f"{s}_{part}") - trunk_pos) @ trunk_rot for s in ("left", "right"))
+        np.testing.assert_allclose(left, right * [1.0, -1.0, 1.0], atol=1e-3, err_msg=part)
+    # and the pose really moved: the servos reached their targets
+    np.testing.assert_allclose(d.qpos[robot.pitch_qpos[0]], target, atol=0.05)
+
+
+def test_pitch_dof_order() -> None:
+    r = builtin("bez1")
+    names = [r.model.actuator(i).name for i in r.pitch_actuators[0]]
+    assert names == [f"left_{d}" for d in PITCH_DOFS]
+
+
+# --------------------------------------------------------------------------------------- sampler
+
+
+@pytest.fixture(scope="module")
+def samples() -> list[Robot]:
+    rng = np.random.default_rng(2025)
+    return [build_robot(sample_morphology(rng), source="sampled") for _ in range(N_SAMPLES)]
+
+
+def test_sampler_deterministic_names(samples: list[Robot]) -> None:
+    again = sample_morphology(np.random.default_rng(2025))
+    assert again == samples[0].metadata["params"]
+    names = [r.name for r in samples]
+    assert all(re.fullmatch(r"sampled-[0-9a-f]{8}", n) for n in names)
+    assert len(set(names)) == N_SAMPLES
+    heights = [r.nominal_head_height for r in samples]
+    masses = [r.total_mass for r in samples]
+    assert min(heights) >= 0.4 and max(heights) <= 0.9
+    assert min(masses) >= 2.0 and max(masses) <= 9.0
+    assert np.ptp(heights) > 0.15 and np.ptp(masses) > 2.0, "samples spread over the range"
+    assert {r.nu for r in samples} <= {18, 20}
+
+
+@pytest.mark.parametrize("i", range(N_SAMPLES))
+def test_sampled_stands_and_settles(samples: list[Robot], i: int) -> None:
+    robot = samples[i]
+    m = robot.model
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    assert _self_contacts(m, d) == []
+    _check_stands(robot)
+    _check_settles(robot, seed=i)
