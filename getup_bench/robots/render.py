@@ -137,3 +137,29 @@ def render_png(
     buf = io.BytesIO()
     Image.fromarray(render_array(robot, qpos, width, height)).save(buf, format="PNG")
     return atomic_write_bytes(path, buf.getvalue())
+
+
+def render_frame(
+    robot: Robot,
+    qpos: np.ndarray,
+    renderer: mujoco.Renderer | None = None,
+    width: int = 640,
+    height: int = 480,
+    camera: mujoco.MjvCamera | None = None,
+) -> tuple[mujoco.Renderer, np.ndarray]:
+    """One RGB frame of ``robot`` at ``qpos``, reusing ``renderer`` (created when ``None``).
+
+    Returns ``(renderer, frame)``; close the renderer when done. ``camera`` defaults to one framing
+    the robot in this pose. The size is capped at the model's offscreen buffer (default 640x480).
+    """
+    if renderer is None:
+        select_backend()
+        vis = robot.model.vis.global_
+        renderer = mujoco.Renderer(
+            robot.model, height=min(height, vis.offheight), width=min(width, vis.offwidth)
+        )
+    data = mujoco.MjData(robot.model)
+    data.qpos[:] = qpos
+    mujoco.mj_forward(robot.model, data)
+    renderer.update_scene(data, camera=camera or frame_camera(robot.model, data))
+    return renderer, renderer.render().copy()
