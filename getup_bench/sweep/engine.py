@@ -113,6 +113,9 @@ class _LocalPool:
     def submit(self, run: Run) -> cf.Future:
         slot = self.free.popleft()
         env = {"CUDA_VISIBLE_DEVICES": self.gpu_slots[slot % len(self.gpu_slots)]} if self.gpu_slots else {}
+        # like Ray does for its tasks: math libraries use the run's CPUs, not every core of the machine
+        threads = str(max(1, int(self.res.cpus_per_run)))
+        env |= {v: threads for v in ("OMP_NUM_THREADS", "MKL_NUM_THREADS") if v not in os.environ}
         fut = self.pool.submit(self.runner, run, self.out_dir, env)
         self.slot_of[fut] = slot
         return fut

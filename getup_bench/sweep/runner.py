@@ -138,10 +138,13 @@ def run_one(
 
 @dataclass(frozen=True)
 class CliRunner:
-    """:func:`run_one` with a fixed command and timeout (picklable, for Ray tasks)."""
+    """:func:`run_one` with a fixed command, timeout and extra environment (picklable, for Ray)."""
 
     command: tuple[str, ...] | None = None
     timeout_s: float | None = None
+    env: tuple[tuple[str, str], ...] = ()
 
     def __call__(self, run: Run, out_dir: Path, env: Mapping[str, str] | None = None) -> Path:
-        return run_one(run, out_dir, env, command=self.command, timeout_s=self.timeout_s)
+        return run_one(
+            run, out_dir, {**dict(self.env), **(env or {})}, command=self.command, timeout_s=self.timeout_s
+        )

@@ -1,0 +1,401 @@
+"""Sweeps: protocols, sweep files, resume after a kill, retries, merging, report, local and Ray engines."""
+
+from __future__ import annotations
+
+import json
+import os
+import runpy
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from getup_bench.results import load_result
+from getup_bench.sweep import (
+    CliRunner,
+    Manifest,
+    ManifestError,
+    RunFailed,
+    RunKey,
+    SweepConfig,
+    SweepConfigError,
+    config_from_dict,
+    grid,
+    load_config,
+    parse_seeds,
+    protocol_config,
+    protocol_tasks,
+    run_sweep,
+)
+from getup_bench.tasks import task_ids
+
+TASKS = ["GetUp-Bez1-v0", "GetUp-LOO-Wolfgang-v0"]
+
+# A stand-in for `getup-bench run` (same arguments, same files): writes a valid one-seed result to
+# OUT/<task>/<agent>-<preset>/seed-<k>/eval.json. FAKE_SLEEP delays it, FAKE_FAIL makes runs of the
+# tasks it names fail.
+FAKE_RUN = textwrap.dedent(
+    """
+    import argparse, os, sys, time
+
+    def write_eval(task, agent, preset, seed, out):
+        from getup_bench.results import add_seed, finalize, new_result, write_result
+        from getup_bench.tasks import get_spec
+
+        spec = get_spec(task)
+        res = new_result(spec, agent=agent, preset=preset, banks={r: "ab" * 8 for r in spec.eval_robots},
+                         git_commit=None)
+        per = {r: {"successes": (seed * 7 + i * 13) % 11, "episodes": 10}
+               for i, r in enumerate(spec.eval_robots)}
+        add_seed(res, seed, per, env_steps=200, wall_time_s=0.1)
+        path = os.path.join(out, task, f"{agent}-{preset}", f"seed-{seed}", "eval.json")
+        write_result(path, finalize(res))
+        return path
+
+    if __name__ == "__main__":
+        p = argparse.ArgumentParser()
+        p.add_argument("command")
+        for a in ("--agent", "--preset", "--task", "--out"):
+            p.add_argument(a)
+        p.add_argument("--seeds", type=int)
+        p.add_argument("--steps", type=int)
+        args, extra = p.parse_known_args()
+        assert args.command == "run", args.command
+        print("fake run", args, extra, flush=True)
+        time.sleep(float(os.environ.get("FAKE_SLEEP", "0")))
+        if args.task in os.environ.get("FAKE_FAIL", "").split(","):
+            print("boom: this run always fails", file=sys.stderr)
+            sys.exit(3)
+        write_eval(args.task, args.agent, args.preset, args.seeds, args.out)
+    """
+)
+
+
+@pytest.fixture(scope="module")
+def fake_run(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("fake") / "fake_run.py"
+    path.write_text(FAKE_RUN)
+    return path
+
+
+@pytest.fixture(scope="module")
+def write_eval(fake_run):
+    return runpy.run_path(str(fake_run))["write_eval"]
+
+
+def small(seeds=(0, 1), **kw) -> SweepConfig:
+    return SweepConfig("small", grid(TASKS, ["zero"], ["default"], seeds, steps=200, **kw))
+
+
+class Recorder:
+    """An in-process runner: writes the fake result; fails for ``fail`` keys; counts calls."""
+
+    def __init__(self, write_eval, fail: set[RunKey] = frozenset()) -> None:
+        self.write_eval, self.fail, self.calls = write_eval, fail, []
+
+    def __call__(self, run, out_dir, env):
+        self.calls.append(run.key)
+        if run.key in self.fail:
+            raise RunFailed(f"{run.key.label}: exit code 3", "Traceback ...\nValueError: injected failure")
+        k = run.key
+        return Path(self.write_eval(k.task, k.agent, k.preset, k.seed, str(out_dir)))
+
+
+# -- definitions ---------------------------------------------------------------------------------
+
+
+def test_parse_seeds():
+    assert parse_seeds("0-9") == tuple(range(10))
+    assert parse_seeds("3, 0-1,1") == (0, 1, 3)
+    assert parse_seeds([2, 1]) == (1, 2) and parse_seeds(4) == (4,)
+    for bad in ("9-0", "a", "", [1.5], True, -1, [-2]):
+        with pytest.raises(SweepConfigError, match="seeds"):
+            parse_seeds(bad)
+
+
+def test_paper_protocols_cover_the_study():
+    spec, loo, scale = (
+        protocol_tasks("paper-specialists"),
+        protocol_tasks("paper-loo"),
+        protocol_tasks("paper-scaling"),
+    )
+    assert (len(spec), len(loo), len(scale)) == (7, 7, 14)
+    assert spec == task_ids("specialist") and loo == task_ids("loo") and scale == task_ids("scale")
+    assert all(t.startswith("GetUp-Scale-") for t in scale) and sum("Diverse3" in t for t in scale) == 2
+    cfg = protocol_config("paper-all", "crossq", "paper", steps=1000)
+    assert len(cfg.runs) == 280 and {r.key.seed for r in cfg.runs} == set(range(10))
+    assert protocol_tasks("paper-all") == spec + loo + scale
+    assert cfg.runs[0].cli_args("/o") == [
+        "run", "--agent", "crossq", "--preset", "paper", "--task", "GetUp-Bez1-v0", "--seeds", "0",
+        "--steps", "1000", "--out", "/o",
+    ]  # fmt: skip
+    with pytest.raises(SweepConfigError, match="unknown protocol"):
+        protocol_tasks("paper-everything")
+    with pytest.raises(SweepConfigError, match="no '-'"):
+        protocol_config("paper-loo", "cross-q")
+
+
+def test_sweep_file_grid_and_runs(tmp_path):
+    f = tmp_path / "mine.toml"
+    f.write_text(
+        textwrap.dedent(
+            """
+            agents = ["crossq"]
+            seeds = "0-2"
+            steps = 5000
+
+            [[grid]]
+            tasks = ["paper-specialists", "GetUp-All-v0"]
+            presets = ["fast", "paper"]
+
+            [[runs]]
+            task = "GetUp-LOO-Bez1-v0"
+            agent = "sac"
+            seed = 7
+            steps = 100
+            run_args = ["--eval-episodes", "5"]
+            """
+        )
+    )
+    cfg = load_config(f)
+    assert cfg.name == "mine"
+    assert len(cfg.runs) == 8 * 2 * 3 + 1
+    last = cfg.runs[-1]
+    assert last.key == RunKey("GetUp-LOO-Bez1-v0", "sac", "default", 7)
+    assert (last.steps, last.run_args) == (100, ("--eval-episodes", "5"))
+    assert {r.steps for r in cfg.runs[:-1]} == {5000}
+    # command-line values fill what the file leaves out; the file wins
+    cfg2 = config_from_dict(
+        {"grid": [{"tasks": ["GetUp-Bez1-v0"]}], "seeds": [3]}, "x", {"agent": "zero", "seeds": [0, 1]}
+    )
+    assert [r.key for r in cfg2.runs] == [RunKey("GetUp-Bez1-v0", "zero", "default", 3)]
+
+
+@pytest.mark.parametrize(
+    ("data", "match"),
+    [
+        ({"grid": [{"tasks": ["GetUp-Bez9-v0"]}], "agent": "zero"}, r"grid\[0\]\.tasks\[0\]: unknown task id 'GetUp-Bez9-v0'.*Did you mean"),
+        ({"grid": [{"tasks": ["GetUp-Bez1-v0"]}]}, "no agent given"),
+        ({"grid": [{"tasks": ["GetUp-Bez1-v0"], "agent": "zero", "seed": 1}]}, r"unknown key\(s\) seed"),
+        ({"runs": [{"task": "GetUp-Bez1-v0", "agent": "zero", "seeds": "1-x"}]}, r"runs\[0\]\.seeds: cannot read"),
+        ({"runs": [{"task": "GetUp-Bez1-v0", "agent": "zero", "steps": 0}]}, "steps is a positive integer"),
+        ({"agent": "zero"}, "defines no runs"),
+        ({"agent": "zero", "grid": [{"tasks": ["GetUp-Bez1-v0"], "steps": 10}], "runs": [{"task": "GetUp-Bez1-v0", "seed": 0}]},
+         "defined twice with different settings"),
+        ({"grid": [{"tasks": ["family:nope"], "agent": "zero"}]}, "no task family 'nope'"),
+        ({"tasks": ["GetUp-Bez1-v0"]}, r"unknown key\(s\) tasks"),
+    ],
+)  # fmt: skip
+def test_sweep_file_errors(data, match):
+    with pytest.raises(SweepConfigError, match=match):
+        config_from_dict(data, "bad.toml")
+
+
+def test_sweep_file_not_toml(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text("agents = [\n")
+    with pytest.raises(SweepConfigError, match=r"bad\.toml: not valid TOML"):
+        load_config(f)
+    with pytest.raises(SweepConfigError, match="not found"):
+        load_config(tmp_path / "missing.toml")
+
+
+# -- local engine, injected runner ---------------------------------------------------------------
+
+
+def test_local_sweep_merges_reports_and_is_idempotent(tmp_path, write_eval):
+    rec = Recorder(write_eval)
+    out = run_sweep(small(), tmp_path, workers=2, runner=rec, progress=False)
+    assert out.counts == {"pending": 0, "running": 0, "done": 4, "failed": 0} and out.ran == 4
+    assert sorted(rec.calls) == sorted(r.key for r in small().runs)
+    for task in TASKS:
+        res = load_result(tmp_path / task / "zero-default" / "result.json")
+        assert [s["seed"] for s in res["seeds"]] == [0, 1]
+        assert res["task"]["id"] == task and res["agent"]["preset"] == "default"
+        assert all(row["n_seeds"] == 2 for row in res["summary"].values())
+    report = (tmp_path / "report.md").read_text()
+    assert (
+        "4 done, 0 failed" in report
+        and "GetUp-LOO-Wolfgang-v0 | zero-default | 2 | wolfgang (zero-shot)" in report
+    )
+    m = Manifest.load(tmp_path)
+    assert {r.attempts for r in m.records.values()} == {1}
+    assert all(r.duration_s is not None and r.state == "done" for r in m.records.values())
+
+    # a second invocation runs nothing and changes no result file
+    mtimes = {p: p.stat().st_mtime_ns for p in tmp_path.glob("*/*/seed-*/eval.json")}
+    again = run_sweep(small(), tmp_path, workers=2, runner=rec, progress=False, report=False)
+    assert again.ran == 0 and again.skipped == 4 and len(rec.calls) == 4
+    assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes
+
+    # adding seeds runs only the new ones; a deleted eval.json is run again
+    (tmp_path / TASKS[0] / "zero-default" / "seed-0" / "eval.json").unlink()
+    third = run_sweep(small(seeds=(0, 1, 2)), tmp_path, workers=2, runner=rec, progress=False, report=False)
+    assert sorted(rec.calls[4:]) == sorted([RunKey(TASKS[0], "zero", "default", 0), RunKey(TASKS[0], "zero", "default", 2),
+                                            RunKey(TASKS[1], "zero", "default", 2)])  # fmt: skip
+    assert third.counts["done"] == 6
+    assert len(load_result(tmp_path / TASKS[1] / "zero-default" / "result.json")["seeds"]) == 3
+
+    # the same folder with another budget is refused
+    with pytest.raises(ManifestError, match="other settings"):
+        run_sweep(SweepConfig("x", grid(TASKS, ["zero"], ["default"], (0,), steps=999)), tmp_path, runner=rec)
+
+
+def test_failing_run_is_retried_then_reported(tmp_path, write_eval):
+    bad = RunKey(TASKS[1], "zero", "default", 1)
+    rec = Recorder(write_eval, fail={bad})
+    logged = []
+    out = run_sweep(small(), tmp_path, workers=2, retries=2, runner=rec, progress=False, log=logged.append)
+    assert out.failed == [bad] and out.counts["done"] == 3 and out.counts["failed"] == 1
+    assert rec.calls.count(bad) == 3 and len(rec.calls) == 6
+    m = Manifest.load(tmp_path)
+    r = m.records[bad]
+    assert (r.state, r.attempts, r.failures) == ("failed", 3, 3) and "injected failure" in r.error
+    assert sum("retrying" in x for x in logged) == 2 and any("FAILED after 3" in x for x in logged)
+    assert "## Failed runs" in (tmp_path / "report.md").read_text()
+    # the task with a failed seed still gets a result from its finished seed
+    assert [
+        s["seed"] for s in load_result(tmp_path / TASKS[1] / "zero-default" / "result.json")["seeds"]
+    ] == [0]
+    # --skip-failed leaves it; a plain rerun gives it a fresh set of retries
+    assert run_sweep(small(), tmp_path, runner=rec, retries=0, retry_failed=False, progress=False).ran == 0
+    assert len(rec.calls) == 6
+    rec.fail = set()
+    assert run_sweep(small(), tmp_path, runner=rec, retries=0, progress=False).ran == 1
+    assert Manifest.load(tmp_path).records[bad].attempts == 4
+
+
+def test_one_sweep_per_folder(tmp_path, write_eval):
+    from getup_bench.sweep.manifest import exclusive
+
+    with exclusive(tmp_path), pytest.raises(ManifestError, match="another sweep is running"):
+        run_sweep(small(), tmp_path, runner=Recorder(write_eval), progress=False)
+
+
+# -- the real subprocess path: CLI, kill and resume, Ray -----------------------------------------
+
+
+def _cli(*args: str, env: dict | None = None, **kw) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "getup_bench", "sweep", *args],
+        env={**os.environ, **(env or {})},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+        **kw,
+    )
+
+
+def _wait_for(cond, timeout: float, what: str):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        got = cond()
+        if got:
+            return got
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def _live_runs(out: Path) -> list[int]:
+    """Pids of processes whose command line names the sweep folder ``out``."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        try:
+            if d.name.isdigit() and str(out).encode() in (d / "cmdline").read_bytes():
+                pids.append(int(d.name))
+        except OSError:
+            continue
+    return pids
+
+
+def _manifest(path: Path) -> dict | None:
+    try:
+        return json.loads((path / "sweep.json").read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        return None
+
+
+def test_kill_and_resume_loses_and_repeats_nothing(tmp_path, fake_run):
+    """Kill the sweep's process group (-9) after the first run finished; restart; nothing finished runs twice."""
+    out = tmp_path / "sw"
+    env = {"GETUP_BENCH_SWEEP_COMMAND": f"{sys.executable} {fake_run}", "FAKE_SLEEP": "1.5"}
+    args = ["paper-specialists", "--agent", "zero", "--seeds", "0-1", "--steps", "200", "--workers", "2",
+            "--out", str(out), "--no-progress"]  # fmt: skip
+    p = _cli(*args, env=env)
+    try:
+        first = _wait_for(
+            lambda: (m := _manifest(out)) and m["counts"]["done"] >= 1 and m, 60, "a finished run"
+        )
+    finally:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.wait()
+    done_before = {(r["task"], r["seed"]) for r in first["runs"] if r["state"] == "done"}
+    assert 1 <= len(done_before) < 14
+
+    def finished() -> dict[tuple[str, int], int]:
+        paths = out.glob("*/*/seed-*/eval.json")
+        return {(p.parent.parent.parent.name, int(p.parent.name[5:])): p.stat().st_mtime_ns for p in paths}
+
+    evals = finished()
+    assert set(evals) >= done_before
+    if sys.platform.startswith("linux"):  # runs die with their sweep (no orphans writing into the folder)
+        _wait_for(lambda: not _live_runs(out), 5, "the killed sweep's runs to exit")
+        assert finished() == evals
+
+    status = subprocess.run(
+        [sys.executable, "-m", "getup_bench", "sweep", "status", str(out)], capture_output=True, text=True
+    )
+    assert status.returncode == 0 and "no sweep process holds" in status.stdout
+
+    p2 = _cli(*args, env=env | {"FAKE_SLEEP": "0"})
+    log, _ = p2.communicate(timeout=120)
+    assert p2.returncode == 0, log
+    m = json.loads((out / "sweep.json").read_text())
+    assert m["counts"]["done"] == 14
+    by = {(r["task"], r["seed"]): r for r in m["runs"]}
+    for k in evals:
+        assert by[k]["attempts"] == 1, f"{k} ran again"
+        path = out / k[0] / "zero-default" / f"seed-{k[1]}" / "eval.json"
+        assert path.stat().st_mtime_ns == evals[k], f"{k} was rewritten"
+    assert all(r["attempts"] in (1, 2) for r in m["runs"])
+    assert sum(r["attempts"] == 2 for r in m["runs"]) <= 2  # at most the in-flight runs repeat
+    assert (out / "report.md").exists() and len(list(out.glob("GetUp-*/zero-default/result.json"))) == 7
+
+
+def test_runner_subprocess_failure_tail_and_timeout(tmp_path, fake_run):
+    run = small().runs[0]
+    r = CliRunner(command=(sys.executable, str(fake_run)))
+    with pytest.raises(RunFailed, match=r"exit code 3[\s\S]*boom: this run always fails"):
+        r(run, tmp_path, {"FAKE_FAIL": run.key.task})
+    with pytest.raises(RunFailed, match="timed out after 0.5 s"):
+        CliRunner(command=(sys.executable, str(fake_run)), timeout_s=0.5)(run, tmp_path, {"FAKE_SLEEP": "30"})
+    assert r(run, tmp_path) == run.key.eval_path(tmp_path)
+    assert "fake run" in (tmp_path / "logs" / run.key.task / "zero-default" / "seed-0.log").read_text()
+
+
+def test_ray_engine(tmp_path, fake_run):
+    ray = pytest.importorskip("ray", reason="ray is not installed (pip install 'getup-bench[ray]')")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        bad = RunKey(TASKS[0], "zero", "default", 1)
+        cmd = (sys.executable, str(fake_run))
+        failing = CliRunner(command=cmd, env=(("FAKE_FAIL", bad.task),))
+        out = run_sweep(small(seeds=(1,)), tmp_path, engine="ray", runner=failing, retries=1, progress=False,
+                        log=lambda s: None)  # fmt: skip
+        assert out.failed == [bad] and out.counts["done"] == 1
+        r = Manifest.load(tmp_path).records[bad]
+        assert (r.state, r.attempts) == ("failed", 2) and "boom: this run always fails" in r.error
+        # resume on Ray: the failed run and the new seeds run, the finished one does not
+        out = run_sweep(small(), tmp_path, engine="ray", runner=CliRunner(command=cmd), progress=False)
+        assert out.counts["done"] == 4 and out.ran == 3 and Manifest.load(tmp_path).meta["workers"] == 2
+        assert {
+            k.seed: r.attempts for k, r in Manifest.load(tmp_path).records.items() if k.task == TASKS[1]
+        } == {0: 1, 1: 1}
+        assert len(load_result(tmp_path / TASKS[0] / "zero-default" / "result.json")["seeds"]) == 2
+    finally:
+        ray.shutdown()
