@@ -93,6 +93,13 @@ class Agent(abc.ABC):
         self.check_backend(backend)
         return backend
 
+    def resolve_device(self, preset: str | None, backend: str, device: str | None) -> str:
+        """``device``, else the preset's where it runs on the preset's backend, else ``"cpu"``."""
+        p = self.preset(preset)
+        if device:
+            return device
+        return getattr(p, "device", "cpu") if backend == getattr(p, "backend", "mujoco") else "cpu"
+
     def check_backend(self, backend: str) -> None:
         if backend not in self.backends:
             raise AgentError(

@@ -8,7 +8,17 @@ import sys
 
 # Modules under getup_bench.cli, each defining register(subparsers) that adds its commands and
 # sets ``func`` (called with the parsed args; returns an exit code).
-COMMAND_MODULES: tuple[str, ...] = ("robots", "assets", "compare", "submit", "leaderboard", "verify", "sweep")
+COMMAND_MODULES: tuple[str, ...] = (
+    "robots",
+    "assets",
+    "compare",
+    "submit",
+    "leaderboard",
+    "verify",
+    "sweep",
+    "run",
+    "eval",
+)
 
 
 class CliError(Exception):

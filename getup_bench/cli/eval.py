@@ -1,0 +1,57 @@
+"""``getup-bench eval``: evaluate an exported ONNX policy on a task's fixed evaluation banks."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from getup_bench.cli import CliError
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from getup_bench.agents.base import AgentError
+    from getup_bench.agents.run import evaluate_file
+    from getup_bench.cli.run import _summary_lines
+    from getup_bench.results import ResultError, write_result
+    from getup_bench.tasks.registry import UnknownTaskError
+
+    try:
+        result = evaluate_file(
+            args.policy,
+            args.task,
+            action_scale=args.action_scale,
+            seed=args.seed,
+            episodes=args.eval_episodes,
+            video=Path(args.video) if args.video else None,
+            log=lambda msg: print(msg, file=sys.stderr),
+        )
+        if args.out:
+            write_result(args.out, result)
+    except (AgentError, UnknownTaskError, ResultError) as exc:
+        raise CliError(str(exc)) from None
+    print("\n".join(_summary_lines(result)))
+    if args.out:
+        print(f"result: {args.out}")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "eval",
+        help="evaluate an ONNX policy (obs [N,27] float32 -> actions [N,5]) on a task",
+        description="Deterministic evaluation on the task's fixed evaluation banks (100 episodes per robot).",
+    )
+    p.add_argument("--policy", required=True, help="ONNX file: input [N, 27] float32, output [N, 5] actions")
+    p.add_argument("--task", required=True, help="task id, e.g. GetUp-LOO-Wolfgang-v0")
+    p.add_argument(
+        "--action-scale",
+        type=float,
+        default=1.0,
+        help="multiply the outputs by S (2*pi = 6.2832 for SB3/SBX exports that emit tanh actions in [-1, 1])",
+    )
+    p.add_argument("--seed", type=int, default=0, help="training seed of the policy, recorded in the result")
+    p.add_argument("--video", help="also render a few evaluation episodes to this mp4")
+    p.add_argument("--out", help="write the result JSON here")
+    p.add_argument("--eval-episodes", type=int, help=argparse.SUPPRESS)  # quick tests only
+    p.set_defaults(func=cmd_eval)
