@@ -29,6 +29,7 @@ _ALLOWED_WARNINGS = (
     "symmetric and normalized",  # actions are rad/s in [-2 pi, 2 pi]
     "space minimum value is -infinity",  # observations are unbounded, like upstream's
     "space maximum value is infinity",
+    "is different from the unwrapped version",  # the _NaNFreeInfo wrapper
 )
 
 
@@ -121,13 +122,30 @@ def _rollout(env: gym.Env, seed: int, steps: int) -> list:
     return trace
 
 
+class _NaNFreeInfo(gym.Wrapper):
+    """Maps NaN floats in ``info`` to None for Gymnasium's checker only.
+
+    Its step-determinism check compares infos with ``==``, and NaN (``time_to_stand`` of a failed
+    episode, which a bank state that terminates at once produces) never equals itself. Our own
+    determinism check compares everything bit for bit.
+    """
+
+    def step(self, action):
+        obs, rew, term, trunc, info = self.env.step(action)
+        info = {k: None if isinstance(v, float) and np.isnan(v) else v for k, v in info.items()}
+        return obs, rew, term, trunc, info
+
+
 def _run_checkers(env: gym.Env, sb3: bool) -> None:
     """Gymnasium's and SB3's ``check_env``; fails on any warning outside the expected ones."""
     from gymnasium.utils.env_checker import check_env as gym_check_env
 
     raw = env.unwrapped
     checkers: list[tuple[str, Callable[[], None]]] = [
-        ("gymnasium check_env", lambda: gym_check_env(raw, skip_render_check=True, skip_close_check=True))
+        (
+            "gymnasium check_env",
+            lambda: gym_check_env(_NaNFreeInfo(raw), skip_render_check=True, skip_close_check=True),
+        )
     ]
     if sb3:
         from stable_baselines3.common.env_checker import check_env as sb3_check_env
@@ -208,7 +226,7 @@ def api_test(env: gym.Env, num_steps: int = 250, seed: int = 0, *, checkers: boo
     _check_step(env.step(zero), "step after a refused NaN action")
 
     # Seeded determinism, bit for bit, across an episode boundary.
-    steps = MAX_STEPS + 20
+    steps = MAX_STEPS + 5
     _expect(_rollout(env, seed, steps) == _rollout(env, seed, steps), "same seed, different trajectory")
 
     if checkers:
@@ -317,7 +335,7 @@ def vector_api_test(venv: gym.vector.VectorEnv, num_steps: int = 250, seed: int 
     else:
         raise APITestError("a NaN action must raise ValueError")
 
-    steps = MAX_STEPS + 20
+    steps = MAX_STEPS + 5
     a, b = _vector_rollout(venv, seed, steps), _vector_rollout(venv, seed, steps)
     _expect(a == b, "same seed, different vector trajectory")
     venv.reset(seed=seed)

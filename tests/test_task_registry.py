@@ -1,0 +1,352 @@
+"""Task registry, Gymnasium registration, the family modules and the API test kit over every id."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import getup_bench
+from getup_bench.tasks import (
+    ROBOTS,
+    TASKS,
+    UnknownTaskError,
+    all_v0,
+    get_spec,
+    loo_v0,
+    procedural_v0,
+    scale_v0,
+    specialist_v0,
+    task_ids,
+)
+from getup_bench.tasks.envs import GetUpEnv, GetUpVectorEnv
+from getup_bench.test import APITestError, api_test, vector_api_test
+
+TINY = 16  # training-bank size for the API runs (bank generation dominates the cost)
+PAPER_RESULTS_MD = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "paper-results.md"
+FAMILY_MODULES = {
+    "specialist": specialist_v0,
+    "loo": loo_v0,
+    "all": all_v0,
+    "scale": scale_v0,
+    "procedural": procedural_v0,
+}
+# Pinned: a change here means a task's meaning changed; bump the task version instead.
+GOLDEN_HASHES = {
+    "GetUp-Wolfgang-v0": "931e20c0732357f2",
+    "GetUp-LOO-Wolfgang-v0": "e2b607a5f0ed2256",
+    "GetUp-All-v0": "30a4de4d10a33753",
+    "GetUp-Scale-Sigmaban-k3-v0": "f348c2f2b816e8c3",
+    "GetUp-Procedural-v0": "9dd5c1bca3a0a563",
+}
+
+
+def _python(code: str) -> str:
+    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr
+    return out.stdout.strip()
+
+
+# --- registry and specs ------------------------------------------------------------------------
+
+
+def test_thirty_ids_in_five_families():
+    assert len(TASKS) == 30
+    counts = {f: len(task_ids(f)) for f in FAMILY_MODULES}
+    assert counts == {"specialist": 7, "loo": 7, "all": 1, "scale": 14, "procedural": 1}
+
+
+def test_spec_hashes_unique_and_pinned():
+    hashes = {s.hash for s in TASKS.values()}
+    assert len(hashes) == len(TASKS)
+    assert {i: TASKS[i].hash for i in GOLDEN_HASHES} == GOLDEN_HASHES
+    # the description is free text, not semantics
+    s = TASKS["GetUp-Wolfgang-v0"]
+    assert dataclasses.replace(s, description="other words").hash == s.hash
+
+
+def test_hash_covers_assets_and_semantics():
+    s = TASKS["GetUp-LOO-Wolfgang-v0"]
+    uhg = s.with_assets("uhg")
+    assert uhg.hash != s.hash and uhg.assets == "uhg"
+    assert get_spec(s.id, assets="uhg") == uhg
+    assert dataclasses.replace(s, banks=dataclasses.replace(s.banks, eval_size=200)).hash != s.hash
+    assert dataclasses.replace(s, semantics="v1").hash != s.hash
+
+
+def test_loo_training_sets():
+    for r in ROBOTS:
+        s = loo_v0.spec(r)
+        assert s.train_robots == tuple(x for x in ROBOTS if x != r)
+        assert s.eval_robots == ROBOTS and s.zero_shot_robots == (r,)
+
+
+def _paper_scaling_table(letter: str) -> dict[str, set[str]]:
+    """{"k1": {...}, ..., "Diverse3": {...}} from table E or F of paper-results.md."""
+    if not PAPER_RESULTS_MD.exists():
+        pytest.skip(f"{PAPER_RESULTS_MD} not found")
+    text = PAPER_RESULTS_MD.read_text()
+    section = text.split(f"### {letter}.", 1)[1].split("\n### ", 1)[0]
+    sets = {}
+    for row in re.findall(r"^\| (\d) \| ([^|]+) \| ([^|]+) \|", section, flags=re.M):
+        col, k, robots = row
+        key = "Diverse3" if "diverse" in k else f"k{int(k)}"
+        sets[key] = {x.strip() for x in robots.split(",")}
+    assert len(sets) == 7, section
+    return sets
+
+
+@pytest.mark.parametrize(("target", "letter"), [("wolfgang", "E"), ("sigmaban", "F")])
+def test_scale_training_sets_match_paper(target, letter):
+    for key, robots in _paper_scaling_table(letter).items():
+        s = scale_v0.spec(target, key.lower())
+        assert set(s.train_robots) == robots, key
+        assert target in s.zero_shot_robots and target in s.eval_robots
+        assert list(s.train_robots) == [r for r in ROBOTS if r in robots]  # canonical order
+
+
+def test_unknown_ids_suggest_close_matches():
+    with pytest.raises(UnknownTaskError, match="GetUp-LOO-Wolfgang-v0"):
+        get_spec("GetUp-LOO-Wolfgan-v0")
+    with pytest.raises(gym.error.NameNotFound, match="GetUp-LOO-Wolfgang"):
+        gym.make("getup_bench:GetUp-LOO-Wolfgan-v0")
+    with pytest.raises(gym.error.NameNotFound, match="GetUp-Scale-Wolfgang-k6"):
+        gym.make_vec("GetUp-Scale-Wolfgang-k7-v0", num_envs=2)
+    with pytest.raises(gym.error.VersionNotFound, match="v0"):
+        gym.make("GetUp-Wolfgang-v1")
+
+
+# --- Gymnasium registration --------------------------------------------------------------------
+
+
+def test_every_id_registered_with_gymnasium():
+    for task_id in TASKS:
+        es = gym.spec(task_id)
+        assert es.entry_point == "getup_bench.tasks.envs:GetUpEnv"
+        assert es.vector_entry_point == "getup_bench.tasks.envs:GetUpVectorEnv"
+        assert es.kwargs == {"task_id": task_id}
+        assert es.max_episode_steps == 100
+    assert isinstance(getup_bench.__version__, str) and getup_bench.__version__
+
+
+def test_import_is_light():
+    heavy = ("mujoco", "torch", "getup_bench.tasks.envs", "getup_bench.robots", "getup_bench.eval.banks")
+    code = f"import sys, getup_bench; print([m for m in {heavy!r} if m in sys.modules])"
+    assert _python(code) == "[]"
+
+
+def test_make_in_fresh_interpreter_without_import():
+    code = (
+        "import sys, gymnasium as gym\n"
+        "assert 'getup_bench' not in sys.modules\n"
+        f"env = gym.make('getup_bench:GetUp-LOO-Wolfgang-v0', train_bank_size={TINY})\n"
+        "obs, info = env.reset(seed=0)\n"
+        "print(type(env.unwrapped).__name__, env.unwrapped.task_id, env.spec.max_episode_steps, obs.shape)"
+    )
+    assert _python(code) == "GetUpEnv GetUp-LOO-Wolfgang-v0 100 (27,)"
+
+
+def test_make_vec_default_is_our_batched_env():
+    venv = gym.make_vec("getup_bench:GetUp-Bez2-v0", num_envs=3, train_bank_size=TINY)
+    try:
+        assert type(venv) is GetUpVectorEnv and venv.num_envs == 3
+        assert venv.spec.kwargs["vectorization_mode"] == "vector_entry_point"
+    finally:
+        venv.close()
+    with pytest.raises(ValueError, match="100 steps"):
+        gym.make_vec("GetUp-Bez2-v0", num_envs=2, max_episode_steps=50, train_bank_size=TINY)
+
+
+# --- family modules ----------------------------------------------------------------------------
+
+
+def test_family_modules_cover_the_registry():
+    ids = [i for m in FAMILY_MODULES.values() for i in m.TASK_IDS]
+    assert sorted(ids) == sorted(TASKS)
+    for family, m in FAMILY_MODULES.items():
+        assert all(TASKS[i].family == family for i in m.TASK_IDS)
+        assert m.__name__.endswith("_v0") and callable(m.env) and callable(m.vec_env)
+
+
+def test_family_selectors():
+    assert specialist_v0.spec("wolfgang").id == "GetUp-Wolfgang-v0"
+    assert specialist_v0.spec(robot="OP3Rot").id == "GetUp-OP3Rot-v0"
+    assert loo_v0.spec("Nugus").id == "GetUp-LOO-Nugus-v0"
+    assert all_v0.spec().id == "GetUp-All-v0"
+    assert procedural_v0.spec().id == "GetUp-Procedural-v0"
+    assert scale_v0.spec("wolfgang", 3).id == "GetUp-Scale-Wolfgang-k3-v0"
+    assert scale_v0.spec(target="sigmaban", k="diverse3").id == "GetUp-Scale-Sigmaban-Diverse3-v0"
+    assert {
+        scale_v0.spec(t, k).id for t in ("wolfgang", "sigmaban") for k in [*range(1, 7), "diverse3"]
+    } == set(scale_v0.TASK_IDS)
+    assert loo_v0.spec("bez1", assets="uhg").assets == "uhg"
+    with pytest.raises(ValueError, match="wolfgang"):
+        loo_v0.spec("wolfgan")
+    with pytest.raises(ValueError, match="scaling target"):
+        scale_v0.spec("bez1", 2)
+    for bad in (0, 7, "k9", True, "many"):
+        with pytest.raises(ValueError, match="1..6"):
+            scale_v0.spec("wolfgang", bad)
+
+
+def test_family_env_and_vec_env():
+    env = loo_v0.env(robot="wolfgang", train_bank_size=TINY)
+    venv = scale_v0.vec_env("sigmaban", 1, num_envs=2, train_bank_size=TINY)
+    try:
+        assert isinstance(env.unwrapped, GetUpEnv) and env.unwrapped.task_id == "GetUp-LOO-Wolfgang-v0"
+        assert env.spec.id == "GetUp-LOO-Wolfgang-v0" and env.spec.max_episode_steps == 100
+        assert isinstance(venv, GetUpVectorEnv) and venv.num_envs == 2
+        assert venv.task_id == "GetUp-Scale-Sigmaban-k1-v0"
+        assert list(venv.core.robot_names) == ["bez3"]
+    finally:
+        env.close()
+        venv.close()
+
+
+# --- the API test kit over every id ------------------------------------------------------------
+
+
+def _kwargs(task_id: str) -> dict:
+    """Tiny training banks; the procedural task on two of its sampled morphologies (see slow test)."""
+    kw: dict = {"train_bank_size": TINY}
+    spec = TASKS[task_id]
+    if spec.procedural is not None:
+        from getup_bench.tasks.envs import task_robots
+
+        kw["robots"] = task_robots(spec, "train")[:2]
+    return kw
+
+
+@pytest.mark.parametrize("task_id", list(TASKS))
+def test_api_single(task_id):
+    env = gym.make(task_id, **_kwargs(task_id))
+    try:
+        api_test(env, num_steps=110, seed=3)
+        robots = {env.reset()[1]["robot"] for _ in range(12)}
+        assert robots <= set(env.unwrapped.core.robot_names)
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("task_id", list(TASKS))
+def test_api_vector(task_id):
+    venv = gym.make_vec(task_id, num_envs=3, **_kwargs(task_id))
+    try:
+        vector_api_test(venv, num_steps=110, seed=5)
+    finally:
+        venv.close()
+
+
+def test_api_eval_split():
+    env = gym.make("GetUp-Bez1-v0", split="eval")
+    try:
+        core = env.unwrapped.core
+        assert not core.randomize and len(core.banks[0]) == TASKS["GetUp-Bez1-v0"].banks.eval_size
+        api_test(env, num_steps=110, checkers=False)
+    finally:
+        env.close()
+
+
+def test_api_user_registered_task():
+    base = TASKS["GetUp-Bez2-v0"]
+    spec = dataclasses.replace(base, id="GetUp-Bez2-NoDR-v0", train_randomization=base.eval_randomization)
+    gym_id = getup_bench.register(spec, "my_lab/GetUp-Bez2-NoDR-v0")
+    assert gym.spec(gym_id).kwargs == {"task_id": spec}
+    with pytest.raises(ValueError, match="already registered"):
+        getup_bench.register(spec, gym_id)
+    getup_bench.register(spec, gym_id, force=True)
+    env = gym.make(gym_id, train_bank_size=TINY)
+    try:
+        assert env.unwrapped.spec_task == spec and not env.unwrapped.core.randomize
+        api_test(env, num_steps=110)
+    finally:
+        env.close()
+        del gym.registry[gym_id]
+
+
+@pytest.mark.slow
+def test_api_procedural_full():
+    for split in ("train", "eval"):
+        env = gym.make("GetUp-Procedural-v0", split=split)
+        venv = gym.make_vec("GetUp-Procedural-v0", num_envs=4, split=split)
+        try:
+            assert len(env.unwrapped.core.robots) == (64 if split == "train" else 7)
+            api_test(env)
+            vector_api_test(venv)
+        finally:
+            env.close()
+            venv.close()
+
+
+# --- the kit catches broken envs ---------------------------------------------------------------
+
+
+class _Break(gym.Wrapper):
+    """Breaks one part of the contract."""
+
+    def __init__(self, env, how: str):
+        super().__init__(env)
+        self.how = how
+        self.rng = np.random.default_rng()
+
+    def step(self, action):
+        if self.how == "nan_ok":
+            action = np.nan_to_num(np.asarray(action))
+        obs, rew, term, trunc, info = self.env.step(action)
+        if self.how == "float64":
+            obs = obs.astype(np.float64)
+        elif self.how == "no_robot":
+            info.pop("robot")
+        elif self.how == "no_success" and (term or trunc):
+            info.pop("is_success")
+        elif self.how == "noisy":
+            obs = obs + np.float32(self.rng.normal() * 1e-6)
+        return obs, rew, term, trunc, info
+
+
+@pytest.fixture(scope="module")
+def bez2_env():
+    env = GetUpEnv("GetUp-Bez2-v0", train_bank_size=TINY)
+    yield env
+    env.close()
+
+
+@pytest.mark.parametrize(
+    ("how", "match"),
+    [
+        ("float64", "dtype float64"),
+        ("no_robot", "robot"),
+        ("no_success", "is_success"),
+        ("nan_ok", "NaN action must raise"),
+        ("noisy", "same seed"),
+        ("limit50", "truncated at step 50"),
+    ],
+)
+def test_api_test_catches(bez2_env, how, match):
+    env = gym.wrappers.TimeLimit(bez2_env, 50) if how == "limit50" else _Break(bez2_env, how)
+    with pytest.raises(APITestError, match=match):
+        api_test(env, num_steps=110, checkers=False)
+
+
+class _NoFinalObs(gym.vector.VectorWrapper):
+    def step(self, actions):
+        obs, rew, term, trunc, infos = self.env.step(actions)
+        infos.pop("final_obs", None)
+        return obs, rew, term, trunc, infos
+
+
+def test_vector_api_test_catches_missing_final_obs():
+    venv = GetUpVectorEnv("GetUp-Bez2-v0", num_envs=2, train_bank_size=TINY)
+    try:
+        with pytest.raises(APITestError, match="final_obs"):
+            vector_api_test(_NoFinalObs(venv), num_steps=110)
+    finally:
+        venv.close()
