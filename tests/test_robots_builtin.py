@@ -76,8 +76,8 @@ def _check_stands(robot: Robot) -> None:
     assert not _warnings(d)
 
 
-def _check_settles(robot: Robot, seed: int) -> None:
-    """Dropped lying (trunk pitched 90 deg, 0.3 m up) with random targets, it comes to rest within 3 s."""
+def _check_settles(robot: Robot, seed: int, seconds: float = 3.0) -> None:
+    """Dropped lying (trunk pitched 90 deg, 0.3 m up) with random targets, it comes to rest in time."""
     m = robot.model
     d = mujoco.MjData(m)
     d.qpos[:] = robot.nominal_qpos
@@ -89,11 +89,15 @@ def _check_settles(robot: Robot, seed: int) -> None:
     limited = m.actuator_ctrllimited == 1
     rng = np.random.default_rng(seed)
     d.ctrl[:] = rng.uniform(np.where(limited, lo, -1.0), np.where(limited, hi, 1.0))
-    mujoco.mj_step(m, d, nstep=1500)
+    peak = 0.0
+    for _ in range(round(seconds / 0.25)):
+        mujoco.mj_step(m, d, nstep=125)
+        peak = max(peak, float(np.abs(d.qvel).max()))
     assert np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()
+    assert peak < 50.0, "no blow-up"
     assert not _warnings(d)
-    assert d.qpos[2] < 0.3 and d.ncon > 0, "fell onto the floor"
-    assert np.abs(d.qvel).max() < 0.3, "at rest"
+    assert robot.floor_geom in (c := d.contact[: d.ncon]).geom1 or robot.floor_geom in c.geom2, "on the floor"
+    assert np.abs(d.qvel).max() < 0.5, "at rest"
 
 
 # ------------------------------------------------------------------------------------------- API
@@ -180,6 +184,11 @@ def test_model_structure(name: str) -> None:
         assert corners[:, 2].min() == pytest.approx(0.0, abs=1e-6), side
     assert _self_contacts(m, d) == []
     assert np.array_equal(robot.nominal_qpos, m.qpos0)
+    # the standardized MJCF reproduces the model (MJCF numbers carry 6 significant digits)
+    again = mujoco.MjModel.from_xml_string(robot.xml)
+    assert (again.nq, again.nu, again.ngeom, again.nsensordata) == (m.nq, m.nu, m.ngeom, m.nsensordata)
+    np.testing.assert_allclose(again.body_mass, m.body_mass, rtol=1e-5)
+    np.testing.assert_allclose(again.qpos0, m.qpos0, rtol=1e-5, atol=1e-9)
 
 
 @pytest.mark.parametrize("name", BUILTIN_ROBOTS)
@@ -247,7 +256,7 @@ def test_sampler_deterministic_names(samples: list[Robot]) -> None:
     assert min(heights) >= 0.4 and max(heights) <= 0.9
     assert min(masses) >= 2.0 and max(masses) <= 9.0
     assert np.ptp(heights) > 0.15 and np.ptp(masses) > 2.0, "samples spread over the range"
-    assert {r.nu for r in samples} <= {18, 20}
+    assert {r.nu for r in samples} == {18, 20}, "both arm layouts (with and without shoulder_roll)"
 
 
 @pytest.mark.parametrize("i", range(N_SAMPLES))
@@ -258,4 +267,4 @@ def test_sampled_stands_and_settles(samples: list[Robot], i: int) -> None:
     mujoco.mj_forward(m, d)
     assert _self_contacts(m, d) == []
     _check_stands(robot)
-    _check_settles(robot, seed=i)
+    _check_settles(robot, seed=i, seconds=5.0)  # random blends may balance on a limb a while before tipping

@@ -12,7 +12,7 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
-from getup_bench.robots.params import CANONICAL_AXES, Dof, Link, RobotParams, Vec3
+from getup_bench.robots.params import CANONICAL_AXES, Box, Dof, Link, RobotParams, Vec3
 from getup_bench.robots.robot import Robot
 
 # DoFs whose right actuator takes the opposite ctrl for the mirror pose (see params module doc).
@@ -21,6 +21,8 @@ MIN_MASS = 1e-4  # kg, floor for links that carry a joint
 MIN_INERTIA = 1e-8  # kg m^2
 FLOOR_FRICTION = (1.0, 0.005, 0.0001)
 SIDES = (("left", 1.0), ("right", -1.0))
+BODY_RGBA = (0.7, 0.7, 0.72, 1.0)
+SIDE_RGBA = {"left": (0.35, 0.55, 0.85, 1.0), "right": (0.85, 0.45, 0.35, 1.0)}
 
 
 def _mirror(v: Vec3, sy: float) -> list[float]:
@@ -48,14 +50,18 @@ def _merge(a: Link, b: Link) -> Link:
     return Link(a.pos, m, tuple(c), tuple(inertia))
 
 
-def _add_joint(spec: mujoco.MjSpec, body: mujoco.MjsBody, name: str, dof: Dof, sy: float, opposite: bool):
-    """Hinge + position servo; the right side (sy = -1) is the mirror image of the left."""
-    ax = np.asarray(dof.axis or CANONICAL_AXES[name.removeprefix("left_").removeprefix("right_")], float)
+def _limited(flag: bool) -> mujoco.mjtLimited:
+    return mujoco.mjtLimited.mjLIMITED_TRUE if flag else mujoco.mjtLimited.mjLIMITED_FALSE
+
+
+def _add_joint(spec: mujoco.MjSpec, body: mujoco.MjsBody, name: str, kind: str, dof: Dof, sy: float) -> None:
+    """Hinge ``name`` of DoF ``kind`` + its position servo; for sy = -1 the mirror image of the left one."""
+    ax = np.asarray(dof.axis or CANONICAL_AXES[kind], float)
     ctrl, rng = np.asarray(dof.ctrlrange, float), dof.range
     servo = dof.servo
     if sy < 0:
         ax = ax * np.array([-1.0, 1.0, -1.0])  # mirror image of an axial vector
-        if opposite:
+        if kind in OPPOSITE_CTRL_DOFS:
             ax, ctrl = -ax, -ctrl[::-1]
             rng = None if rng is None else (-rng[1], -rng[0])
     joint = body.add_joint(
@@ -66,34 +72,33 @@ def _add_joint(spec: mujoco.MjSpec, body: mujoco.MjsBody, name: str, dof: Dof, s
         armature=servo.armature,
         frictionloss=servo.frictionloss,
     )
-    joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE if rng is None else mujoco.mjtLimited.mjLIMITED_TRUE
+    joint.limited = _limited(rng is not None)
     if rng is not None:
         joint.range = list(rng)
     act = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
     act.set_to_position(kp=servo.kp, kv=servo.kv)
     act.ctrlrange = ctrl.tolist()
-    act.ctrllimited = (
-        mujoco.mjtLimited.mjLIMITED_TRUE if dof.ctrllimited else mujoco.mjtLimited.mjLIMITED_FALSE
-    )
+    act.ctrllimited = _limited(dof.ctrllimited)
     act.forcerange = list(servo.forcerange)
-    act.forcelimited = (
-        mujoco.mjtLimited.mjLIMITED_TRUE if servo.forcelimited else mujoco.mjtLimited.mjLIMITED_FALSE
-    )
+    act.forcelimited = _limited(servo.forcelimited)
 
 
-def _capsule(body: mujoco.MjsBody, name: str, start, end, radius: float) -> None:
+def _capsule(body: mujoco.MjsBody, name: str, start, end, radius: float, rgba) -> None:
     start, end = np.asarray(start, float), np.asarray(end, float)
     if np.linalg.norm(end - start) < 1e-3:
-        body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0, 0], pos=start.tolist())
-        return
-    body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[radius, 0, 0], fromto=[*start, *end])
+        kw = {"type": mujoco.mjtGeom.mjGEOM_SPHERE, "pos": start.tolist()}
+    else:
+        kw = {"type": mujoco.mjtGeom.mjGEOM_CAPSULE, "fromto": [*start, *end]}
+    body.add_geom(name=name, size=[radius, 0, 0], rgba=rgba, **kw)
 
 
-def _box(body, name: str, center: Vec3, half: Vec3, offset: Vec3, sy: float, pitch: float = 0.0) -> None:
-    """Box at ``offset + Ry(pitch) @ center``, pitched by ``pitch`` (both mirrored for sy = -1)."""
-    pos = np.asarray(_mirror(offset, sy)) + _pitch(pitch) @ _mirror(center, sy)
+def _box(body, name: str, box: Box, offset: Vec3, sy: float, rgba, pitch: float = 0.0) -> None:
+    """``box`` at ``offset + Ry(pitch) @ center``, pitched by ``pitch`` (both mirrored for sy = -1)."""
+    pos = np.asarray(_mirror(offset, sy)) + _pitch(pitch) @ _mirror(box.center, sy)
     quat = [np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0]
-    body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half), pos=pos.tolist(), quat=quat)
+    body.add_geom(
+        name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=list(box.half), pos=pos.tolist(), quat=quat, rgba=rgba
+    )
 
 
 def standing_height(p: RobotParams) -> float:
@@ -129,7 +134,7 @@ def build_spec(p: RobotParams) -> mujoco.MjSpec:
     trunk.add_freejoint(name="root")
     trunk.add_site(name="trunk", pos=list(p.trunk_site))
     trunk.add_site(name="imu", pos=list(p.imu_site))
-    _box(trunk, "trunk", p.trunk_box.center, p.trunk_box.half, (0.0, 0.0, 0.0), 1.0)
+    _box(trunk, "trunk", p.trunk_box, (0.0, 0.0, 0.0), 1.0, BODY_RGBA)
     spec.add_sensor(
         name="gyro", type=mujoco.mjtSensor.mjSENS_GYRO, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu"
     )
@@ -141,42 +146,38 @@ def build_spec(p: RobotParams) -> mujoco.MjSpec:
     )
     d = p.dofs
     for side, sy in SIDES:
+        rgba = SIDE_RGBA[side]
 
-        def link(parent, lname, dof_name, _side=side, _sy=sy, data=None):
+        def link(parent, lname: str, kind: str, data: Link | None = None, _side=side, _sy=sy):
             body = _add_link(parent, f"{_side}_{lname}", data or getattr(p, lname), _sy)
-            dof = getattr(d, dof_name)
-            if dof is not None:
-                _add_joint(spec, body, f"{_side}_{dof_name}", dof, _sy, dof_name in OPPOSITE_CTRL_DOFS)
+            if (dof := getattr(d, kind)) is not None:
+                _add_joint(spec, body, f"{_side}_{kind}", kind, dof, _sy)
             return body
 
         # leg
-        b = link(trunk, "hip_yaw", "hip_yaw")
-        b = link(b, "hip_roll", "hip_roll")
-        thigh = link(b, "thigh", "hip_pitch")
-        _capsule(thigh, f"{side}_thigh", (0, 0, 0), _mirror(p.shank.pos, sy), p.thigh_radius)
+        hip = link(link(trunk, "hip_yaw", "hip_yaw"), "hip_roll", "hip_roll")
+        thigh = link(hip, "thigh", "hip_pitch")
+        _capsule(thigh, f"{side}_thigh", (0, 0, 0), _mirror(p.shank.pos, sy), p.thigh_radius, rgba)
         shank = link(thigh, "shank", "knee")
-        _capsule(shank, f"{side}_shank", (0, 0, 0), _mirror(p.ankle.pos, sy), p.shank_radius)
-        ankle = link(shank, "ankle", "ankle_pitch")
-        foot = link(ankle, "foot", "ankle_roll")
+        _capsule(shank, f"{side}_shank", (0, 0, 0), _mirror(p.ankle.pos, sy), p.shank_radius, rgba)
+        foot = link(link(shank, "ankle", "ankle_pitch"), "foot", "ankle_roll")
         foot.add_site(name=f"{side}_foot", pos=_mirror(p.sole, sy))
-        _box(foot, f"{side}_foot", p.foot_box.center, p.foot_box.half, p.sole, sy, p.sole_pitch)
+        _box(foot, f"{side}_foot", p.foot_box, p.sole, sy, rgba, p.sole_pitch)
         # arm
-        if d.shoulder_roll is None:  # upper arm welded to the shoulder link
+        if d.shoulder_roll is not None:
+            upper = link(link(trunk, "shoulder", "shoulder_pitch"), "upper_arm", "shoulder_roll")
+            ua_start = (0.0, 0.0, 0.0)
+        else:  # upper arm welded to the shoulder link
             upper = link(trunk, "shoulder", "shoulder_pitch", data=_merge(p.shoulder, p.upper_arm))
-            ua_start = np.asarray(_mirror(p.upper_arm.pos, sy))
-        else:
-            shoulder = link(trunk, "shoulder", "shoulder_pitch")
-            upper = link(shoulder, "upper_arm", "shoulder_roll")
-            ua_start = np.zeros(3)
-        elbow = ua_start + _mirror(p.forearm.pos, sy)
-        _capsule(upper, f"{side}_upper_arm", ua_start, elbow, p.upper_arm_radius)
-        forearm = _add_link(
-            upper, f"{side}_forearm", replace(p.forearm, pos=(elbow[0], elbow[1] * sy, elbow[2])), sy
+            ua_start = p.upper_arm.pos
+        elbow = tuple(np.add(ua_start, p.forearm.pos))  # in the frame of the body carrying the upper arm
+        _capsule(
+            upper, f"{side}_upper_arm", _mirror(ua_start, sy), _mirror(elbow, sy), p.upper_arm_radius, rgba
         )
-        _add_joint(spec, forearm, f"{side}_elbow", d.elbow, sy, False)
+        forearm = link(upper, "forearm", "elbow", data=replace(p.forearm, pos=elbow))
         hand = np.asarray(p.hand, float)
-        tip = hand - p.forearm_radius * hand / max(np.linalg.norm(hand), 1e-9)
-        _capsule(forearm, f"{side}_forearm", (0, 0, 0), _mirror(tuple(tip), sy), p.forearm_radius)
+        tip = hand * (1.0 - p.forearm_radius / max(np.linalg.norm(hand), 1e-9))  # capsule reaches the hand
+        _capsule(forearm, f"{side}_forearm", (0, 0, 0), _mirror(tuple(tip), sy), p.forearm_radius, rgba)
         forearm.add_site(name=f"{side}_hand", pos=_mirror(p.hand, sy))
         # adjacent links that overlap at the joints
         spec.add_exclude(bodyname1="trunk", bodyname2=f"{side}_thigh")
@@ -185,12 +186,12 @@ def build_spec(p: RobotParams) -> mujoco.MjSpec:
     # head
     neck = _add_link(trunk, "neck", p.neck, 1.0)
     if d.head_yaw is not None:
-        _add_joint(spec, neck, "head_yaw", d.head_yaw, 1.0, False)
+        _add_joint(spec, neck, "head_yaw", "head_yaw", d.head_yaw, 1.0)
     head = _add_link(neck, "head", p.head, 1.0)
     if d.head_pitch is not None:
-        _add_joint(spec, head, "head_pitch", d.head_pitch, 1.0, False)
+        _add_joint(spec, head, "head_pitch", "head_pitch", d.head_pitch, 1.0)
     head.add_site(name="head", pos=list(p.camera))
-    _box(head, "head", p.head_box.center, p.head_box.half, (0.0, 0.0, 0.0), 1.0)
+    _box(head, "head", p.head_box, (0.0, 0.0, 0.0), 1.0, BODY_RGBA)
     spec.add_exclude(bodyname1="trunk", bodyname2="head")
     for g in spec.geoms:
         g.contype, g.conaffinity = 1, 1
