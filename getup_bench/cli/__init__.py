@@ -18,6 +18,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "sweep",
     "run",
     "eval",
+    "tasks",
+    "banks",
 )
 
 

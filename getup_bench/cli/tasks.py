@@ -1,0 +1,125 @@
+"""``getup-bench tasks``: list the standardized tasks and describe one (spec hash, semantics, banks)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from collections.abc import Sequence
+
+from getup_bench.cli import CliError
+from getup_bench.tasks.registry import ROBOT_TOKENS, ROBOTS, TASKS, UnknownTaskError, get_spec
+from getup_bench.tasks.spec import TaskSpec
+
+FAMILIES = ("specialist", "loo", "all", "scale", "procedural")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("tasks", help="list and describe the standardized tasks")
+    sub = parser.add_subparsers(dest="tasks_command", metavar="ACTION")
+    sub.required = True
+
+    lst = sub.add_parser("list", help="table of task ids with their train, eval and zero-shot robots")
+    lst.add_argument("--family", choices=FAMILIES, help="only this task family")
+    lst.add_argument("--json", action="store_true", help="print the specs as JSON")
+    lst.set_defaults(func=cmd_list)
+
+    show = sub.add_parser("show", help="full description of one task: spec hash, semantics, DR, banks")
+    show.add_argument("task_id", metavar="ID", help="task id, e.g. GetUp-LOO-Wolfgang-v0")
+    show.add_argument("--assets", help="asset set (default: the task's, 'builtin'); e.g. uhg")
+    show.add_argument("--json", action="store_true", help="print the spec, hash and semantics as JSON")
+    show.set_defaults(func=cmd_show)
+
+
+def format_table(header: Sequence[str], rows: Sequence[Sequence[str]], right: Sequence[int] = ()) -> str:
+    """Plain-text table with a rule under the header; columns in ``right`` are right-aligned."""
+    cells = [tuple(header), *(tuple(r) for r in rows)]
+    widths = [max(len(c[i]) for c in cells) for i in range(len(header))]
+    lines = []
+    for k, c in enumerate(cells):
+        parts = [
+            v.rjust(w) if i in right else v.ljust(w) for i, (v, w) in enumerate(zip(c, widths, strict=True))
+        ]
+        lines.append("  ".join(parts).rstrip())
+        if k == 0:
+            lines.append("  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def _robots(names: Sequence[str]) -> str:
+    if tuple(names) == ROBOTS:
+        return f"all {len(ROBOTS)}"
+    return ",".join(ROBOT_TOKENS.get(n, n) for n in names) or "-"
+
+
+def _train(spec: TaskSpec) -> str:
+    if spec.procedural is not None:
+        return f"{spec.procedural.num_morphologies} sampled (seed {spec.procedural.seed})"
+    return _robots(spec.train_robots)
+
+
+def _spec(task_id: str, assets: str | None = None) -> TaskSpec:
+    try:
+        return get_spec(task_id, assets=assets)
+    except UnknownTaskError as exc:
+        raise CliError(str(exc)) from exc
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    specs = [s for s in TASKS.values() if args.family in (None, s.family)]
+    if args.json:
+        print(json.dumps([{**s.to_dict(), "hash": s.hash} for s in specs], indent=2))
+        return 0
+    rows = [(s.id, s.family, _train(s), _robots(s.eval_robots), _robots(s.zero_shot_robots)) for s in specs]
+    print(format_table(("id", "family", "train robots", "eval robots", "zero-shot"), rows))
+    print(f"\n{len(specs)} task(s). `getup-bench tasks show ID` describes one.")
+    return 0
+
+
+def _fields(obj) -> list[tuple[str, object]]:
+    return [(f.name, getattr(obj, f.name)) for f in dataclasses.fields(obj)]
+
+
+def semantics_constants() -> dict[str, object]:
+    from getup_bench.tasks.semantics import V0
+
+    return {**dict(_fields(V0)), "taps": V0.taps}
+
+
+def describe(spec: TaskSpec) -> str:
+    """Multi-line description of a task: robots, hash, semantics constants, DR ranges, bank settings."""
+    lines = [
+        f"{spec.id}  ({spec.family})",
+        f"  {spec.description}" if spec.description else "",
+        f"  spec hash      {spec.hash}",
+        f"  assets         {spec.assets}",
+        f"  train robots   {_train(spec)}",
+        f"  eval robots    {_robots(spec.eval_robots)}",
+        f"  zero-shot      {_robots(spec.zero_shot_robots)}",
+        f"  gymnasium      gymnasium.make('getup_bench:{spec.id}'), make_vec(..., num_envs=N); 100 steps",
+        f"  semantics      {spec.semantics}",
+    ]
+    lines += [f"    {k:<20} {v}" for k, v in semantics_constants().items() if k != "version"]
+    for title, dr in (("train", spec.train_randomization), ("eval", spec.eval_randomization)):
+        ranges = ", ".join(f"{k} ±{v:g}" for k, v in _fields(dr))
+        off = all(v == 0 for _, v in _fields(dr))
+        lines.append(f"  {f'DR ({title})':<14} {'none' if off else ranges}")
+    b = spec.banks
+    train_size = b.train_size if spec.procedural is None else max(64, b.train_size // 8)  # as task_banks
+    per = " per morphology" if spec.procedural is not None else " per robot"
+    lines += [
+        f"  banks          generator {b.generator}",
+        f"    train        {train_size} states{per}, seed {b.train_seed}",
+        f"    eval         {b.eval_size} states per robot, seed {b.eval_seed} (fixed; unrandomized)",
+    ]
+    return "\n".join(line for line in lines if line)
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    spec = _spec(args.task_id, args.assets)
+    if args.json:
+        out = {**spec.to_dict(), "hash": spec.hash, "semantics_constants": semantics_constants()}
+        print(json.dumps(out, indent=2))
+    else:
+        print(describe(spec))
+    return 0
