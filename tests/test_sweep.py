@@ -34,6 +34,16 @@ from getup_bench.sweep import (
 from getup_bench.tasks import task_ids
 
 TASKS = ["GetUp-Bez1-v0", "GetUp-LOO-Wolfgang-v0"]
+CLI_TASKS = ["GetUp-Bez1-v0", "GetUp-Wolfgang-v0"]  # sweeps in a subprocess build these two banks only
+
+
+@pytest.fixture(autouse=True)
+def _fake_banks(monkeypatch):
+    """In-process merges record a stand-in bank hash instead of building the seven banks."""
+    from getup_bench.results import wiring
+
+    monkeypatch.setattr(wiring, "bank_hash", lambda spec, robot: "ab" * 8)
+
 
 # A stand-in for `getup-bench run` (same arguments, same files): writes a valid one-seed result to
 # OUT/<task>/<agent>-<preset>/seed-<k>/eval.json. FAKE_SLEEP delays it, FAKE_FAIL makes runs of the
@@ -42,19 +52,20 @@ FAKE_RUN = textwrap.dedent(
     """
     import argparse, os, sys, time
 
-    def write_eval(task, agent, preset, seed, out):
-        from getup_bench.results import add_seed, finalize, new_result, write_result
+    def write_eval(task, agent, preset, seed, out, steps=200):
+        from getup_bench._io import atomic_write_json
         from getup_bench.tasks import get_spec
 
-        spec = get_spec(task)
-        res = new_result(spec, agent=agent, preset=preset, banks={r: "ab" * 8 for r in spec.eval_robots},
-                         git_commit=None)
-        per = {r: {"successes": (seed * 7 + i * 13) % 11, "episodes": 10}
-               for i, r in enumerate(spec.eval_robots)}
-        add_seed(res, seed, per, env_steps=200, wall_time_s=0.1)
-        path = os.path.join(out, task, f"{agent}-{preset}", f"seed-{seed}", "eval.json")
-        write_result(path, finalize(res))
-        return path
+        root = os.path.join(out, task, f"{agent}-{preset}")
+        settings = {"agent": agent, "preset": preset, "task": task, "steps": steps, "backend": "mujoco",
+                    "device": "cpu", "hyperparameters": {"lr": 0.001}, "eval_episodes": 10}
+        atomic_write_json(os.path.join(root, "run.json"), settings)
+        per = {}
+        for i, r in enumerate(get_spec(task).eval_robots):
+            k = (seed * 7 + i * 13) % 11
+            per[r] = {"success_rate": k / 10, "successes": k, "episodes": 10, "time_to_stand_mean_s": None}
+        ev = {"seed": seed, "env_steps": steps, "wall_time_s": 0.1, "per_robot": per}
+        return atomic_write_json(os.path.join(root, f"seed-{seed}", "eval.json"), ev)
 
     if __name__ == "__main__":
         p = argparse.ArgumentParser()
@@ -204,6 +215,24 @@ def test_sweep_file_not_toml(tmp_path):
         load_config(tmp_path / "missing.toml")
 
 
+def test_cli_dry_run_and_errors(tmp_path, capsys):
+    from getup_bench.cli import main
+
+    assert main(["sweep", "paper-all", "--agent", "zero", "--dry-run", "--out", str(tmp_path)]) == 0
+    assert "280 runs, 0 done, 280 to run" in capsys.readouterr().out
+    for argv, match in [
+        (["sweep", "paper-loo"], "needs --agent"),
+        (["sweep", "paper-loo", "--agent", "zero", "--preset", "nope"], "unknown preset 'nope'"),
+        (["sweep", "paper-loo", "--agent", "zeroo"], "unknown agent 'zeroo'"),
+        (["sweep", "paper-lo", "--agent", "zero"], "unknown protocol 'paper-lo'"),
+        (["sweep", "status"], "usage: getup-bench sweep status DIR"),
+        (["sweep", "status", str(tmp_path / "none")], "no sweep in"),
+        (["sweep", "paper-loo", "--agent", "zero", "--seeds", "5-1"], "runs backwards"),
+    ]:
+        assert main(argv) == 2
+        assert match in capsys.readouterr().err
+
+
 # -- local engine, injected runner ---------------------------------------------------------------
 
 
@@ -324,8 +353,9 @@ def test_kill_and_resume_loses_and_repeats_nothing(tmp_path, fake_run):
     """Kill the sweep's process group (-9) after the first run finished; restart; nothing finished runs twice."""
     out = tmp_path / "sw"
     env = {"GETUP_BENCH_SWEEP_COMMAND": f"{sys.executable} {fake_run}", "FAKE_SLEEP": "1.5"}
-    args = ["paper-specialists", "--agent", "zero", "--seeds", "0-1", "--steps", "200", "--workers", "2",
-            "--out", str(out), "--no-progress"]  # fmt: skip
+    f = tmp_path / "kill.toml"
+    f.write_text(f"agents = ['zero']\nseeds = '0-4'\nsteps = 200\n[[grid]]\ntasks = {CLI_TASKS!r}\n")
+    args = [str(f), "--workers", "2", "--out", str(out), "--no-progress"]
     p = _cli(*args, env=env)
     try:
         first = _wait_for(
@@ -335,7 +365,7 @@ def test_kill_and_resume_loses_and_repeats_nothing(tmp_path, fake_run):
         os.killpg(p.pid, signal.SIGKILL)
         p.wait()
     done_before = {(r["task"], r["seed"]) for r in first["runs"] if r["state"] == "done"}
-    assert 1 <= len(done_before) < 14
+    assert 1 <= len(done_before) < 10
 
     def finished() -> dict[tuple[str, int], int]:
         paths = out.glob("*/*/seed-*/eval.json")
@@ -356,7 +386,7 @@ def test_kill_and_resume_loses_and_repeats_nothing(tmp_path, fake_run):
     log, _ = p2.communicate(timeout=120)
     assert p2.returncode == 0, log
     m = json.loads((out / "sweep.json").read_text())
-    assert m["counts"]["done"] == 14
+    assert m["counts"]["done"] == 10
     by = {(r["task"], r["seed"]): r for r in m["runs"]}
     for k in evals:
         assert by[k]["attempts"] == 1, f"{k} ran again"
@@ -364,7 +394,15 @@ def test_kill_and_resume_loses_and_repeats_nothing(tmp_path, fake_run):
         assert path.stat().st_mtime_ns == evals[k], f"{k} was rewritten"
     assert all(r["attempts"] in (1, 2) for r in m["runs"])
     assert sum(r["attempts"] == 2 for r in m["runs"]) <= 2  # at most the in-flight runs repeat
-    assert (out / "report.md").exists() and len(list(out.glob("GetUp-*/zero-default/result.json"))) == 7
+    for task in CLI_TASKS:
+        assert [s["seed"] for s in load_result(out / task / "zero-default" / "result.json")["seeds"]] == [
+            0,
+            1,
+            2,
+            3,
+            4,
+        ]
+    assert "10 done, 0 failed" in (out / "report.md").read_text()
 
 
 def test_runner_subprocess_failure_tail_and_timeout(tmp_path, fake_run):
@@ -399,3 +437,35 @@ def test_ray_engine(tmp_path, fake_run):
         assert len(load_result(tmp_path / TASKS[0] / "zero-default" / "result.json")["seeds"]) == 2
     finally:
         ray.shutdown()
+
+
+def test_real_cli_sweep(tmp_path):
+    """The whole path: `getup-bench sweep` -> `getup-bench run` (zero agent, 2 evaluation episodes)."""
+    out = tmp_path / "real"
+    f = tmp_path / "two.toml"
+    f.write_text(f"[[grid]]\ntasks = {CLI_TASKS!r}\n")
+    args = [str(f), "--agent", "zero", "--seeds", "0-1", "--workers", "2", "--out", str(out),
+            "--run-args=--eval-episodes 2 --no-progress", "--no-progress"]  # fmt: skip
+    p = _cli(*args)
+    log, _ = p.communicate(timeout=180)
+    assert p.returncode == 0, log
+    assert "4/4 done (4 ran now, 0 already done), 0 failed" in log
+    for task in CLI_TASKS:
+        res = load_result(out / task / "zero-default" / "result.json")
+        assert [s["seed"] for s in res["seeds"]] == [0, 1]
+        assert (
+            res["extra"]["merged_by"] == "getup-bench sweep" and res["extra"]["eval_episodes_per_robot"] == 2
+        )
+        robot = res["task"]["eval_robots"][0]
+        assert res["summary"][robot]["n_seeds"] == 2 and res["seeds"][0]["per_robot"][robot]["episodes"] == 2
+        ev = json.loads((out / task / "zero-default" / "seed-0" / "eval.json").read_text())
+        assert res["banks"][robot] == ev["per_robot"][robot]["bank_hash"]
+    report = (out / "report.md").read_text()
+    assert "| GetUp-Bez1-v0 | zero-default | 2 | bez1 |" in report and "paper" in report
+    again = _cli(*args)
+    log, _ = again.communicate(timeout=120)
+    assert again.returncode == 0 and "(0 ran now, 4 already done)" in log, log
+    status = subprocess.run(
+        [sys.executable, "-m", "getup_bench", "sweep", "status", str(out)], capture_output=True, text=True
+    )
+    assert "4/4 done, 0 running, 0 failed, 0 pending" in status.stdout

@@ -6,7 +6,7 @@ Typical use::
     run_sweep(cfg, "sweeps/loo", engine="local")   # rerun to resume; finished runs are skipped
 """
 
-from getup_bench.sweep.collect import is_finished, merge_groups, merge_seeds, read_eval
+from getup_bench.sweep.collect import is_finished, merge_group, merge_groups, read_eval
 from getup_bench.sweep.engine import ENGINES, SweepError, SweepOutcome, run_sweep, status_line
 from getup_bench.sweep.manifest import Manifest, ManifestError, RunRecord
 from getup_bench.sweep.report import write_report
@@ -45,7 +45,8 @@ __all__ = [
     "is_finished",
     "load_config",
     "merge_groups",
-    "merge_seeds",
+    "merge_group",
+    "merge_groups",
     "parse_seeds",
     "protocol_config",
     "protocol_tasks",

@@ -8,42 +8,32 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from getup_bench.results import ResultError, finalize, load_result, new_result, seed_record, write_result
+from getup_bench.results import ResultError, seed_record, write_result
 from getup_bench.sweep.spec import RunKey
 
 
-def _load_json(path: Path) -> dict[str, Any]:
+def read_eval(key: RunKey, out_dir: str | Path) -> dict[str, Any]:
+    """The checked ``eval.json`` record of a finished run (``getup_bench.agents.run`` writes it):
+    ``{seed, env_steps, wall_time_s, per_robot: {robot: {successes, episodes, ...}}, ...}``."""
+    path = key.eval_path(out_dir)
     try:
-        obj = json.loads(path.read_text(encoding="utf-8"))
+        ev = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
         raise ResultError(f"{path}: not valid JSON ({exc.msg}, line {exc.lineno}); truncated?") from None
-    if not isinstance(obj, dict):
-        raise ResultError(f"{path}: expected a JSON object")
-    return obj
-
-
-def read_eval(key: RunKey, out_dir: str | Path) -> dict[str, Any]:
-    """The validated single-seed result in ``key``'s eval.json (a plain seed record is wrapped)."""
-    path = key.eval_path(out_dir)
-    obj = _load_json(path)
-    if "seeds" in obj:
-        res = load_result(path)
-    elif "per_robot" in obj:
-        res = new_result(key.task, agent=key.agent, preset=key.preset, banks={}, git_commit=None)
-        res["seeds"].append(seed_record(key.seed, obj["per_robot"], env_steps=obj.get("env_steps"),
-                                        wall_time_s=obj.get("wall_time_s"), policy_path=obj.get("policy_path")))  # fmt: skip
-        finalize(res)
-    else:
-        raise ResultError(f"{path}: neither a result (seeds) nor a seed record (per_robot)")
-    ids = {s["seed"] for s in res["seeds"]}
-    if res["task"]["id"].split(":")[-1] != key.task.split(":")[-1] or ids != {key.seed}:
-        raise ResultError(f"{path}: holds task {res['task']['id']} seeds {sorted(ids)}, expected {key.label}")
-    return res
-
-
-def read_seed_eval(key: RunKey, out_dir: str | Path) -> dict[str, Any]:
-    """The seed record of a finished run (raises ``OSError``/``ResultError`` if not finished)."""
-    return read_eval(key, out_dir)["seeds"][0]
+    if not isinstance(ev, dict) or not isinstance(ev.get("per_robot"), dict) or not ev["per_robot"]:
+        raise ResultError(f"{path}: not a seed evaluation (no per_robot results)")
+    if ev.get("seed") != key.seed:
+        raise ResultError(f"{path}: holds seed {ev.get('seed')!r}, expected {key.seed}")
+    try:
+        rows = seed_record(key.seed, ev["per_robot"])["per_robot"]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ResultError(f"{path}: malformed per_robot entry ({exc!r})") from None
+    bad = [
+        r for r, row in rows.items() if not 0 <= row["successes"] <= row["episodes"] or row["episodes"] < 1
+    ]
+    if bad:
+        raise ResultError(f"{path}: impossible success counts for {', '.join(bad)}")
+    return ev
 
 
 def is_finished(key: RunKey, out_dir: str | Path) -> bool:
@@ -54,20 +44,37 @@ def is_finished(key: RunKey, out_dir: str | Path) -> bool:
     return True
 
 
-def merge_seeds(results: list[dict[str, Any]]) -> dict[str, Any]:
-    """One result holding the seeds of several single-seed results of one task+agent+preset."""
-    results = sorted(results, key=lambda r: r["seeds"][0]["seed"])
-    base = {k: v for k, v in results[0].items() if k not in ("seeds", "summary")}
-    for r in results[1:]:
-        for field in ("task", "agent"):
-            if r[field] != base[field]:
-                raise ResultError(
-                    f"seed {r['seeds'][0]['seed']} of {base['task']['id']} has another {field} block than "
-                    f"seed {results[0]['seeds'][0]['seed']}: {r[field]} vs {base[field]}"
-                )
-    merged = base | {"seeds": [s for r in results for s in r["seeds"]], "summary": {}}
-    merged["banks"] = {k: v for r in results for k, v in r["banks"].items()}
-    return finalize(merged)
+def merge_group(keys: list[RunKey], out_dir: str | Path) -> dict[str, Any]:
+    """One validated result from the finished seeds of one task+agent+preset, with the settings the
+    runs recorded in ``run.json`` (built by ``getup_bench.agents.run.build_result``)."""
+    from getup_bench.agents import get_agent
+    from getup_bench.agents.run import EVAL_EPISODES, build_result
+    from getup_bench.tasks import get_spec
+
+    task, agent, preset = keys[0].group
+    if any(k.group != keys[0].group for k in keys):
+        raise ValueError("merge_group: keys of several groups")
+    root = keys[0].group_dir(out_dir)
+    settings_path = root / "run.json"
+    try:
+        settings = json.loads(settings_path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ResultError(f"{settings_path}: the run settings are missing or unreadable ({exc})") from None
+    evals = [read_eval(k, out_dir) for k in sorted(keys)]
+    extra = {
+        "run_dir": str(root),
+        "eval_backend": "mujoco",
+        "eval_episodes_per_robot": settings.get("eval_episodes") or EVAL_EPISODES,
+        "total_env_steps": int(sum(e.get("env_steps") or 0 for e in evals)),
+        "merged_by": "getup-bench sweep",
+    }
+    if settings.get("train_bank_size"):
+        extra["train_bank_size"] = settings["train_bank_size"]
+    hp = {**settings.get("hyperparameters", {}), "steps": settings.get("steps")}
+    return build_result(
+        get_spec(task), get_agent(agent), preset, hp, settings.get("backend"), settings.get("device"),
+        evals, root, extra,
+    )  # fmt: skip
 
 
 def merge_groups(keys: Iterable[RunKey], out_dir: str | Path) -> dict[tuple[str, str, str], Path]:
@@ -75,9 +82,7 @@ def merge_groups(keys: Iterable[RunKey], out_dir: str | Path) -> dict[tuple[str,
     groups: dict[tuple[str, str, str], list[RunKey]] = defaultdict(list)
     for k in keys:
         groups[k.group].append(k)
-    written = {}
-    for group, ks in sorted(groups.items()):
-        results = [read_eval(k, out_dir) for k in sorted(ks)]
-        if results:
-            written[group] = write_result(ks[0].group_dir(out_dir) / "result.json", merge_seeds(results))
-    return written
+    return {
+        group: write_result(ks[0].group_dir(out_dir) / "result.json", merge_group(ks, out_dir))
+        for group, ks in sorted(groups.items())
+    }

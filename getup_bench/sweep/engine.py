@@ -416,20 +416,29 @@ def status_line(m: Manifest, keys: set[RunKey] | None, workers: int) -> str:
 
 
 class _Progress:
-    """A live tqdm bar of finished runs with the status line as its postfix."""
+    """A live tqdm line on a terminal; elsewhere (logs) the status line whenever a count changes."""
 
     def __init__(self, m: Manifest, keys: set[RunKey], workers: int) -> None:
         from tqdm import tqdm
 
-        self.m, self.keys, self.workers = m, keys, workers
-        self.bar = tqdm(total=len(keys), desc=f"sweep {m.name}", unit="run", dynamic_ncols=True,
-                        bar_format="{desc}: {n}/{total} |{bar}| {elapsed} {postfix}")  # fmt: skip
+        self.m, self.keys, self.workers, self.last = m, keys, workers, ""
+        self.bar = None
+        if sys.stderr.isatty():
+            self.bar = tqdm(total=len(keys), desc=f"sweep {m.name}", unit="run", dynamic_ncols=True,
+                            bar_format="{desc}: |{bar}| {elapsed}{postfix}")  # fmt: skip
 
     def update(self) -> None:
-        recs = self.m.select(self.keys)
-        self.bar.n = sum(r.state in ("done", "failed") for r in recs)
-        self.bar.set_postfix_str(status_line(self.m, self.keys, self.workers), refresh=True)
+        line = status_line(self.m, self.keys, self.workers)
+        if self.bar is None:
+            counts = line.split(", ETA")[0]
+            if counts != self.last:
+                print(f"sweep {self.m.name}: {line}", file=sys.stderr, flush=True)
+                self.last = counts
+            return
+        self.bar.n = sum(r.state in ("done", "failed") for r in self.m.select(self.keys))
+        self.bar.set_postfix_str(line, refresh=True)
 
     def close(self) -> None:
         self.update()
-        self.bar.close()
+        if self.bar is not None:
+            self.bar.close()

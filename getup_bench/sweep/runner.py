@@ -89,7 +89,7 @@ def run_one(
     The run gets its own process group, so a timeout kills everything it started; the sweep's
     signal handlers stop live runs when the sweep itself is stopped.
     """
-    from getup_bench.sweep.collect import read_seed_eval
+    from getup_bench.sweep.collect import read_eval
 
     out_dir = Path(out_dir)
     argv = [*(command or default_command()), *run.cli_args(out_dir)]
@@ -128,7 +128,7 @@ def run_one(
         raise RunFailed(f"{run.key.label}: getup-bench run failed ({how}); log: {log}", _tail(log, start))
     path = run.key.eval_path(out_dir)
     try:
-        read_seed_eval(run.key, out_dir)
+        read_eval(run.key, out_dir)
     except (OSError, ValueError) as exc:
         raise RunFailed(
             f"{run.key.label}: exited 0 but {path} is missing or unreadable: {exc}", _tail(log, start)
