@@ -1,0 +1,518 @@
+"""GPU backend: MuJoCo-Warp, batched worlds per robot, one CUDA graph per control step.
+
+Each robot's model is uploaded once (``mujoco_warp.put_model``) with the randomizable fields
+(:data:`~getup_bench.backends.base.RANDOMIZABLE_FIELDS`) expanded to one row per world, and gets
+``make_data(nworld=...)`` for its contiguous range of slots. State, controls, model rows and the
+sensor block are torch tensors that share memory with Warp (``wp.to_torch``), so resets and domain
+randomization are index writes on the device. A control step (ctrl ramp, 25 ``mujoco_warp.step``
+calls, sensor taps, stability and overflow checks, for every robot) is captured once per tap
+layout into a CUDA graph and replayed; on Warp's CPU device the same launches run eagerly.
+
+Semantics follow :class:`~getup_bench.backends.mujoco_cpu.MujocoCPUBackend`: the ramp reaches the
+target on the last substep, left and right pitch actuators get the same ctrl, the others hold what
+:meth:`set_state` wrote, taps record ``sensordata`` after a step (the pre-integration state, as
+``mj_step`` computes it), and the solver warm start is cleared at the start of every call (as
+``mujoco.rollout`` does). Physics runs in float32; blocks come back as float64 tensors (the CPU
+backend's dtype, so the task layer computes in one dtype on both).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import warnings
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+
+from getup_bench.backends.base import RANDOMIZABLE_FIELDS, Backend
+from getup_bench.robots.robot import BLOCK_SIZE, Robot
+
+try:
+    import array_api_compat.torch as xp_torch
+    import mujoco_warp as mjw
+    import torch
+    import warp as wp
+    from mujoco_warp._src.types import OverflowType
+except ImportError as _exc:  # pragma: no cover - exercised on installs without the extra
+    _IMPORT_ERROR: ImportError | None = _exc
+else:
+    _IMPORT_ERROR = None
+
+ENV_NCONMAX = "GETUP_BENCH_NCONMAX"
+ENV_NJMAX = "GETUP_BENCH_NJMAX"
+BUFFER_MARGIN = 2.0  # contact/constraint buffers = measured peak x margin
+
+if _IMPORT_ERROR is None:
+    # Overflows that make results wrong (solver iteration limits are not errors).
+    _OVERFLOW_MASK = int(
+        OverflowType.NEFC
+        | OverflowType.NJMAX_NNZ
+        | OverflowType.BROADPHASE
+        | OverflowType.NARROWPHASE
+        | OverflowType.CCD
+        | OverflowType.CONTACT_MATCH
+    )
+
+    @wp.kernel
+    def _ramp_kernel(
+        c0: wp.array2d(dtype=float),
+        c1: wp.array2d(dtype=float),
+        frac: float,
+        offset: int,
+        cols: wp.array2d(dtype=int),
+        ctrl: wp.array2d(dtype=float),
+    ):
+        w, j = wp.tid()
+        a = c0[offset + w, j]
+        v = a + frac * (c1[offset + w, j] - a)
+        ctrl[w, cols[0, j]] = v
+        ctrl[w, cols[1, j]] = v
+
+    @wp.kernel
+    def _tap_kernel(
+        sensordata: wp.array2d(dtype=float),
+        start: int,
+        offset: int,
+        tap: int,
+        out: wp.array3d(dtype=float),
+    ):
+        w, k = wp.tid()
+        out[tap, offset + w, k] = sensordata[w, start + k]
+
+    @wp.kernel
+    def _finite_kernel(
+        qpos: wp.array2d(dtype=float),
+        qvel: wp.array2d(dtype=float),
+        blocks: wp.array3d(dtype=float),
+        offset: int,
+        ok: wp.array(dtype=wp.int32),
+    ):
+        w = wp.tid()
+        good = int(1)  # noqa: UP018 - a mutable Warp variable, not a constant
+        for i in range(qpos.shape[1]):
+            if not wp.isfinite(qpos[w, i]):
+                good = 0
+        for i in range(qvel.shape[1]):
+            if not wp.isfinite(qvel[w, i]):
+                good = 0
+        for t in range(blocks.shape[0]):
+            for k in range(blocks.shape[2]):
+                if not wp.isfinite(blocks[t, offset + w, k]):
+                    good = 0
+        ok[offset + w] = good
+
+    @wp.kernel
+    def _overflow_kernel(overflow: wp.array(dtype=int), mask: int, r: int, flags: wp.array(dtype=int)):
+        w = wp.tid()
+        bits = overflow[w] & mask
+        if bits != 0:
+            wp.atomic_or(flags, r, bits)
+
+    @wp.kernel
+    def _restore2d_kernel(
+        src: wp.array2d(dtype=float),
+        mask: wp.array(dtype=wp.int32),
+        offset: int,
+        dst: wp.array2d(dtype=float),
+    ):
+        w, k = wp.tid()
+        if mask[offset + w] == 0:
+            dst[w, k] = src[w, k]
+
+    @wp.kernel
+    def _restore1d_kernel(
+        src: wp.array(dtype=float), mask: wp.array(dtype=wp.int32), offset: int, dst: wp.array(dtype=float)
+    ):
+        w = wp.tid()
+        if mask[offset + w] == 0:
+            dst[w] = src[w]
+
+
+def _require_warp() -> None:
+    if _IMPORT_ERROR is not None:
+        raise ImportError(
+            "backend='warp' needs MuJoCo-Warp, Warp and PyTorch: pip install 'getup-bench[gpu]' "
+            f"({_IMPORT_ERROR})"
+        ) from _IMPORT_ERROR
+
+
+def resolve_device(device: str | None) -> str:
+    """'cuda[:N]' when a GPU is usable (default), else 'cpu' (with a warning unless asked for)."""
+    _require_warp()
+    want = "cuda" if device is None else str(device)
+    if want == "cpu":
+        return "cpu"
+    if not want.startswith("cuda"):
+        raise ValueError(f"device must be 'cuda', 'cuda:N' or 'cpu', got {device!r}")
+    if torch.cuda.is_available() and wp.is_cuda_available():
+        idx = torch.device(want).index
+        return f"cuda:{torch.cuda.current_device() if idx is None else idx}"
+    warnings.warn(
+        "backend='warp': no CUDA GPU available, running MuJoCo-Warp on Warp's CPU device (slow)",
+        stacklevel=3,
+    )
+    return "cpu"
+
+
+def _pair_list(robot: Robot) -> np.ndarray:
+    """Geom pairs that can collide (MuJoCo's contype/conaffinity, parent and exclude filters)."""
+    m = robot.model
+    g1, g2 = np.triu_indices(m.ngeom, k=1)
+    b1, b2 = m.geom_bodyid[g1], m.geom_bodyid[g2]
+    w1, w2 = m.body_weldid[b1], m.body_weldid[b2]
+    p1, p2 = m.body_weldid[m.body_parentid[w1]], m.body_weldid[m.body_parentid[w2]]
+    mask = (
+        (m.geom_contype[g1] & m.geom_conaffinity[g2]) | (m.geom_contype[g2] & m.geom_conaffinity[g1])
+    ) != 0
+    mask &= w1 != w2
+    mask &= ~((m.body_dofnum[w1] == 0) & (m.body_dofnum[w2] == 0))
+    if not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_FILTERPARENT:
+        mask &= ~((w1 != 0) & (w2 != 0) & ((w1 == p2) | (w2 == p1)))
+    mask &= ~np.isin((b1 << 16) + b2, m.exclude_signature)
+    pairs = np.stack([g1[mask], g2[mask]], axis=1)
+    if m.npair:
+        pairs = np.concatenate([pairs, np.stack([m.pair_geom1, m.pair_geom2], axis=1)])
+    return pairs
+
+
+def _broadphase_count(m: mujoco.MjModel, d: mujoco.MjData, pairs: np.ndarray) -> int:
+    """Candidate pairs passing MuJoCo-Warp's bounding-sphere / plane filter (an upper bound)."""
+    g1, g2 = pairs[:, 0], pairs[:, 1]
+    r1, r2 = m.geom_rbound[g1], m.geom_rbound[g2]
+    marg = m.geom_margin[g1] + m.geom_margin[g2] + m.geom_gap[g1] + m.geom_gap[g2]
+    x1, x2 = d.geom_xpos[g1], d.geom_xpos[g2]
+    sphere = np.sum((x2 - x1) ** 2, axis=1) <= (r1 + r2 + marg) ** 2
+    n1 = d.geom_xmat[g1].reshape(-1, 3, 3)[:, :, 2]
+    n2 = d.geom_xmat[g2].reshape(-1, 3, 3)[:, :, 2]
+    plane1 = np.einsum("ij,ij->i", x2 - x1, n1) <= r2 + marg
+    plane2 = np.einsum("ij,ij->i", x1 - x2, n2) <= r1 + marg
+    hit = np.where(r1 == 0, plane1, np.where(r2 == 0, plane2, sphere))
+    return int(hit.sum())
+
+
+@functools.lru_cache(maxsize=64)
+def measure_buffers(robot: Robot, nstates: int = 6, nsteps: int = 500, seed: int = 0) -> dict[str, int]:
+    """Peak contacts, broadphase candidates and constraint rows over CPU drops of fallen states.
+
+    Drops ``nstates`` robots from the fall-bank start poses and lets them thrash (new random pitch
+    targets every 50 ms) for ``nsteps`` physics steps, tracking MuJoCo's ncon/nefc and the pairs
+    that would pass MuJoCo-Warp's broadphase.
+    """
+    from getup_bench.eval.banks import _candidates
+
+    m = robot.model
+    rng = np.random.default_rng(seed)
+    states, ctrl = _candidates(robot, rng, nstates)
+    pairs = _pair_list(robot)
+    d = mujoco.MjData(m)
+    lo, hi = robot.pitch_ctrlrange[:, 0], robot.pitch_ctrlrange[:, 1]
+    peak = {"ncon": 0, "ncandidates": 0, "nefc": 0}
+    for i in range(nstates):
+        mujoco.mj_setState(m, d, states[i], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        d.ctrl[:] = ctrl[i]
+        for k in range(nsteps):
+            if k % 25 == 0 and k >= 250:
+                t = rng.uniform(lo, hi)
+                d.ctrl[robot.pitch_actuators[0]] = t
+                d.ctrl[robot.pitch_actuators[1]] = t
+            mujoco.mj_step(m, d)
+            peak["ncon"] = max(peak["ncon"], int(d.ncon))
+            peak["nefc"] = max(peak["nefc"], int(d.nefc))
+            if k % 10 == 0:
+                peak["ncandidates"] = max(peak["ncandidates"], _broadphase_count(m, d, pairs))
+    return peak
+
+
+def buffer_sizes(robot: Robot, nconmax: int | None = None, njmax: int | None = None) -> tuple[int, int]:
+    """Per-world contact and constraint buffer sizes: explicit, from env vars, else measured."""
+    nconmax = nconmax or int(os.environ.get(ENV_NCONMAX, 0)) or None
+    njmax = njmax or int(os.environ.get(ENV_NJMAX, 0)) or None
+    if nconmax is None or njmax is None:
+        peak = measure_buffers(robot)
+        round8 = lambda x: int(-(-x // 8) * 8)  # noqa: E731
+        if nconmax is None:
+            nconmax = max(16, round8(BUFFER_MARGIN * max(peak["ncon"], peak["ncandidates"])))
+        if njmax is None:
+            njmax = max(64, round8(BUFFER_MARGIN * peak["nefc"]))
+    return int(nconmax), int(njmax)
+
+
+class WarpBackend(Backend):
+    """MuJoCo-Warp on one device; slots split evenly among ``robots`` in contiguous ranges."""
+
+    name = "warp"
+    can_switch_robots = False
+
+    def __init__(
+        self,
+        robots: Sequence[Robot],
+        num_envs: int,
+        device: str | None = None,
+        nconmax: int | None = None,
+        njmax: int | None = None,
+    ):
+        _require_warp()
+        super().__init__(robots, num_envs)
+        if num_envs < len(self.robots):
+            raise ValueError(f"warp backend needs at least one env per robot ({len(self.robots)} robots)")
+        self._device = resolve_device(device)
+        self._tdev = torch.device(self._device)
+        self._wdev = wp.get_device(self._device)
+        self._cuda = self._wdev.is_cuda
+        n = num_envs
+        bounds = np.linspace(0, n, len(self.robots) + 1).round().astype(np.int64)
+        self._start, self._count = bounds[:-1], np.diff(bounds)
+        self._env_robot = torch.as_tensor(
+            np.repeat(np.arange(len(self.robots)), self._count), dtype=torch.int64, device=self._tdev
+        )
+        self.nconmax, self.njmax = [], []
+        self._m, self._d, self._fields, self._cols = [], [], [], []
+        self._views: list[dict[str, torch.Tensor]] = []
+        with wp.ScopedDevice(self._wdev):
+            for r, robot in enumerate(self.robots):
+                ncon, nj = buffer_sizes(robot, nconmax, njmax)
+                self.nconmax.append(ncon)
+                self.njmax.append(nj)
+                nw = int(self._count[r])
+                m = mjw.put_model(robot.model, batch_sizes={f: nw for f in RANDOMIZABLE_FIELDS})
+                m.opt.warn_overflow = 0  # reported by this backend instead (see _check_overflow)
+                d = mjw.make_data(robot.model, nworld=nw, nconmax=ncon, njmax=nj)
+                self._m.append(m)
+                self._d.append(d)
+                self._fields.append({f: wp.to_torch(getattr(m, f)) for f in RANDOMIZABLE_FIELDS})
+                self._cols.append(wp.array(robot.pitch_actuators.astype(np.int32), dtype=int))
+                self._views.append(
+                    {
+                        k: wp.to_torch(getattr(d, k))
+                        for k in ("qpos", "qvel", "act", "ctrl", "qacc_warmstart", "time", "sensordata")
+                    }
+                )
+            self._c0 = wp.zeros((n, 5), dtype=float)
+            self._c1 = wp.zeros((n, 5), dtype=float)
+            self._ok = wp.ones(n, dtype=wp.int32)
+            self._mask = wp.zeros(n, dtype=wp.int32)
+            self._flags = wp.zeros(len(self.robots), dtype=int)
+            self._block = wp.zeros((1, n, BLOCK_SIZE), dtype=float)
+            self._taps: dict[tuple[int, ...], wp.array] = {}
+            # Snapshots for advance() of a subset (per robot: qpos, qvel, act, qacc_warmstart, sensordata, time).
+            self._snap = [
+                {
+                    k: wp.empty_like(getattr(d, k))
+                    for k in ("qpos", "qvel", "act", "qacc_warmstart", "sensordata", "time")
+                }
+                for d in self._d
+            ]
+        self._c0_t, self._c1_t = wp.to_torch(self._c0), wp.to_torch(self._c1)
+        self._ok_t, self._mask_t = wp.to_torch(self._ok), wp.to_torch(self._mask)
+        self._block_t = wp.to_torch(self._block)[0]
+        self._graphs: dict[tuple, object] = {}
+        # Every slot starts at its robot's nominal pose and hold ctrl, so read() is valid at once.
+        for r, robot in enumerate(self.robots):
+            mjm = robot.model
+            data = mujoco.MjData(mjm)
+            data.qpos[:] = robot.nominal_qpos
+            data.ctrl[:] = robot.hold_ctrl()
+            mujoco.mj_forward(mjm, data)
+            ids = torch.arange(int(self._start[r]), int(self._start[r] + self._count[r]), device=self._tdev)
+            self.set_state(ids, r, np.tile(data.qpos, (len(ids), 1)), np.tile(data.ctrl, (len(ids), 1)))
+            v = self._views[r]
+            v["sensordata"][:] = torch.as_tensor(data.sensordata, dtype=torch.float32, device=self._tdev)
+            self._block_t[ids] = v["sensordata"][:, robot.block_start :]
+
+    # --- array plumbing ---------------------------------------------------------------------
+    @property
+    def xp(self):
+        return xp_torch
+
+    @property
+    def device(self) -> str:
+        return self._device
+
+    @property
+    def env_robot(self):
+        return self._env_robot
+
+    def asarray(self, x, dtype=None):
+        if isinstance(x, torch.Tensor):
+            return x.to(device=self._tdev, dtype=dtype) if dtype is not None else x.to(self._tdev)
+        return torch.as_tensor(np.asarray(x), dtype=dtype, device=self._tdev)
+
+    # --- helpers ----------------------------------------------------------------------------
+    def _local(self, env_ids, robot: int) -> torch.Tensor:
+        ids = self.asarray(env_ids, torch.int64).reshape(-1)
+        local = ids - int(self._start[robot])
+        if bool(((local < 0) | (local >= int(self._count[robot]))).any()):
+            lo, hi = int(self._start[robot]), int(self._start[robot] + self._count[robot])
+            raise ValueError(
+                f"warp backend: slots are bound to robots; {self.robots[robot].name} owns slots "
+                f"[{lo}, {hi}) only (can_switch_robots is False)"
+            )
+        return local
+
+    def _launch(self, key: tuple, body) -> None:
+        """Run ``body`` (Warp launches only) on the device: graph-captured on CUDA, eager on CPU."""
+        with wp.ScopedDevice(self._wdev):
+            if not self._cuda:
+                body()
+                return
+            stream = self._wdev.stream
+            stream.wait_stream(wp.stream_from_torch(torch.cuda.current_stream(self._tdev)))
+            graph = self._graphs.get(key)
+            if graph is None:
+                body()  # first call runs eagerly: compiles and loads every kernel, computes the result
+                with wp.ScopedCapture(device=self._wdev, force_module_load=False) as cap:
+                    body()
+                self._graphs[key] = cap.graph
+            else:
+                wp.capture_launch(graph)
+            torch.cuda.current_stream(self._tdev).wait_stream(wp.stream_to_torch(stream))
+
+    def _physics_step(self, r: int) -> None:
+        mjw.step(self._m[r], self._d[r])
+
+    def _check_overflow(self) -> None:
+        flags = self._flags.numpy()
+        if not flags.any():
+            return
+        lines = []
+        for r in np.flatnonzero(flags):
+            bits, d, name = int(flags[r]), self._d[r], self.robots[r].name
+            if bits & int(OverflowType.NEFC):
+                lines.append(
+                    f"{name}: constraint rows exceeded njmax={self.njmax[r]} per world "
+                    f"(peak {int(d.nefc.numpy().max())}); raise njmax= (or {ENV_NJMAX})"
+                )
+            if bits & int(OverflowType.NJMAX_NNZ):
+                lines.append(
+                    f"{name}: constraint Jacobian non-zeros overflowed; raise njmax= (or {ENV_NJMAX})"
+                )
+            if bits & int(OverflowType.BROADPHASE | OverflowType.NARROWPHASE | OverflowType.CCD):
+                lines.append(
+                    f"{name}: contact buffer overflow ({int(d.ncollision.numpy()[0])} candidate pairs, "
+                    f"{int(d.nacon.numpy()[0])} contacts > nconmax={self.nconmax[r]} x {d.nworld} worlds); "
+                    f"raise nconmax= (or {ENV_NCONMAX})"
+                )
+            if bits & int(OverflowType.CONTACT_MATCH):
+                lines.append(
+                    f"{name}: the self-contact sensor matched more than "
+                    f"contact_sensor_maxmatch={self._m[r].opt.contact_sensor_maxmatch} contacts"
+                )
+        raise RuntimeError(
+            "MuJoCo-Warp buffer overflow, results of this step are wrong:\n  - "
+            + "\n  - ".join(lines)
+            + "\n(make_backend('warp', ..., nconmax=..., njmax=...) sets per-world sizes for every robot)"
+        )
+
+    # --- Backend API ------------------------------------------------------------------------
+    def set_state(self, env_ids, robot, qpos, ctrl) -> None:
+        """Sensor readings refresh on the next ``advance``/``step`` (the task layer advances once)."""
+        local = self._local(env_ids, robot)
+        m = self.robots[robot].model
+        qpos = self.asarray(qpos, torch.float32).reshape(-1, m.nq)
+        ctrl = self.asarray(ctrl, torch.float32).reshape(-1, m.nu)
+        if qpos.shape[0] != local.shape[0] or ctrl.shape[0] != local.shape[0]:
+            raise ValueError(
+                f"{self.robots[robot].name}: expected qpos ({local.shape[0]}, {m.nq}) and ctrl "
+                f"({local.shape[0]}, {m.nu}), got {tuple(qpos.shape)} and {tuple(ctrl.shape)}"
+            )
+        v = self._views[robot]
+        v["qpos"][local] = qpos
+        v["ctrl"][local] = ctrl
+        v["qvel"][local] = 0.0
+        v["qacc_warmstart"][local] = 0.0
+        v["time"][local] = 0.0
+        if v["act"].shape[-1]:
+            v["act"][local] = 0.0
+
+    def set_model_fields(self, env_ids, robot, fields) -> None:
+        local = self._local(env_ids, robot)
+        views = self._fields[robot]
+        for name, values in fields.items():
+            if name not in RANDOMIZABLE_FIELDS:
+                raise KeyError(f"field {name!r} is not randomizable; choose from {RANDOMIZABLE_FIELDS}")
+            view = views[name]
+            view[local] = self.asarray(values, view.dtype).reshape(local.shape[0], *view.shape[1:])
+
+    def advance(self, env_ids, nsteps: int) -> None:
+        ids = self.asarray(env_ids, torch.int64).reshape(-1)
+        self._mask_t.zero_()
+        self._mask_t[ids] = 1
+        self._launch(("advance", int(nsteps)), lambda: self._advance_body(int(nsteps)))
+        self._check_overflow()
+
+    def _advance_body(self, nsteps: int) -> None:
+        self._flags.zero_()
+        for r, robot in enumerate(self.robots):
+            d, snap, off = self._d[r], self._snap[r], int(self._start[r])
+            for k, a in snap.items():
+                wp.copy(a, getattr(d, k))
+            d.qacc_warmstart.zero_()
+            for _ in range(nsteps):
+                self._physics_step(r)
+            for k, a in snap.items():
+                dst = getattr(d, k)
+                if dst.ndim == 1:
+                    wp.launch(_restore1d_kernel, dim=d.nworld, inputs=[a, self._mask, off, dst])
+                elif dst.shape[1]:
+                    wp.launch(_restore2d_kernel, dim=dst.shape, inputs=[a, self._mask, off, dst])
+            wp.launch(
+                _tap_kernel,
+                dim=(d.nworld, BLOCK_SIZE),
+                inputs=[d.sensordata, robot.block_start, off, 0, self._block],
+            )
+            wp.launch(_overflow_kernel, dim=d.nworld, inputs=[d.overflow, _OVERFLOW_MASK, r, self._flags])
+
+    def step(self, ctrl_from, ctrl_to, substeps: int, taps: Sequence[int]):
+        taps = tuple(int(t) for t in taps)
+        if not taps or min(taps) < 1 or max(taps) > substeps:
+            raise ValueError(f"taps must lie in 1..{substeps}, got {taps}")
+        self._c0_t.copy_(self.asarray(ctrl_from))
+        self._c1_t.copy_(self.asarray(ctrl_to))
+        key = ("step", int(substeps), taps)
+        if taps not in self._taps:
+            self._taps[taps] = wp.zeros(
+                (len(taps), self.num_envs, BLOCK_SIZE), dtype=float, device=self._wdev
+            )
+        out = self._taps[taps]
+        self._launch(key, lambda: self._step_body(int(substeps), taps, out))
+        self._check_overflow()
+        return wp.to_torch(out).to(torch.float64), self._ok_t != 0
+
+    def _step_body(self, substeps: int, taps: tuple[int, ...], out) -> None:
+        self._flags.zero_()
+        for r, robot in enumerate(self.robots):
+            d, off = self._d[r], int(self._start[r])
+            d.qacc_warmstart.zero_()
+            for i in range(1, substeps + 1):
+                wp.launch(
+                    _ramp_kernel,
+                    dim=(d.nworld, 5),
+                    inputs=[self._c0, self._c1, i / substeps, off, self._cols[r], d.ctrl],
+                )
+                self._physics_step(r)
+                for t in (j for j, tap in enumerate(taps) if tap == i):
+                    wp.launch(
+                        _tap_kernel,
+                        dim=(d.nworld, BLOCK_SIZE),
+                        inputs=[d.sensordata, robot.block_start, off, t, out],
+                    )
+            wp.launch(
+                _tap_kernel,
+                dim=(d.nworld, BLOCK_SIZE),
+                inputs=[d.sensordata, robot.block_start, off, 0, self._block],
+            )
+            wp.launch(_finite_kernel, dim=d.nworld, inputs=[d.qpos, d.qvel, out, off, self._ok])
+            wp.launch(_overflow_kernel, dim=d.nworld, inputs=[d.overflow, _OVERFLOW_MASK, r, self._flags])
+
+    def read(self):
+        return self._block_t.to(torch.float64)
+
+    def get_qpos(self, env_id: int) -> np.ndarray:
+        r = int(self._env_robot[env_id])
+        local = int(env_id) - int(self._start[r])
+        return self._views[r]["qpos"][local].double().cpu().numpy()
+
+    def close(self) -> None:
+        self._graphs.clear()
