@@ -278,6 +278,8 @@ class SB3Agent(Agent):
     ) -> Policy:
         self.check_backend(backend)
         p = self.preset(preset)
+        # Small MLPs: one torch thread is as fast on a free machine and far faster on a busy one.
+        torch.set_num_threads(int(os.environ.get("GETUP_BENCH_TORCH_THREADS", "1")))
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         n = num_envs or p.num_envs
@@ -339,13 +341,13 @@ class CrossQAgent(SB3Agent):
         ),
         "fast": CrossQPreset(
             steps=60_000,
-            num_envs=8,
+            num_envs=4,
             net_arch=(256, 256),
             learning_rate=1e-3,
             buffer_size=200_000,
             learning_starts=2_000,
             train_freq=1,
-            gradient_steps=-1,
+            gradient_steps=1,  # one update per vec-step (4 transitions): UTD 0.25, CPU-friendly
             renorm_warmup_steps=10_000,
             checkpoint_every=20_000,
         ),
