@@ -123,7 +123,7 @@ def test_parse_seeds():
     assert parse_seeds("0-9") == tuple(range(10))
     assert parse_seeds("3, 0-1,1") == (0, 1, 3)
     assert parse_seeds([2, 1]) == (1, 2) and parse_seeds(4) == (4,)
-    for bad in ("9-0", "a", "", [1.5], True, -1, [-2]):
+    for bad in ("9-0", "a", "", "1,,2", [1.5], True, -1, [-2], []):
         with pytest.raises(SweepConfigError, match="seeds"):
             parse_seeds(bad)
 
@@ -192,7 +192,7 @@ def test_sweep_file_grid_and_runs(tmp_path):
         ({"grid": [{"tasks": ["GetUp-Bez9-v0"]}], "agent": "zero"}, r"grid\[0\]\.tasks\[0\]: unknown task id 'GetUp-Bez9-v0'.*Did you mean"),
         ({"grid": [{"tasks": ["GetUp-Bez1-v0"]}]}, "no agent given"),
         ({"grid": [{"tasks": ["GetUp-Bez1-v0"], "agent": "zero", "seed": 1}]}, r"unknown key\(s\) seed"),
-        ({"runs": [{"task": "GetUp-Bez1-v0", "agent": "zero", "seeds": "1-x"}]}, r"runs\[0\]\.seeds: cannot read"),
+        ({"runs": [{"task": "GetUp-Bez1-v0", "agent": "zero", "seeds": "1-x"}]}, r"runs\[0\]\.seeds: bad --seeds '1-x'"),
         ({"runs": [{"task": "GetUp-Bez1-v0", "agent": "zero", "steps": 0}]}, "steps is a positive integer"),
         ({"agent": "zero"}, "defines no runs"),
         ({"agent": "zero", "grid": [{"tasks": ["GetUp-Bez1-v0"], "steps": 10}], "runs": [{"task": "GetUp-Bez1-v0", "seed": 0}]},
@@ -227,7 +227,7 @@ def test_cli_dry_run_and_errors(tmp_path, capsys):
         (["sweep", "paper-lo", "--agent", "zero"], "unknown protocol 'paper-lo'"),
         (["sweep", "status"], "usage: getup-bench sweep status DIR"),
         (["sweep", "status", str(tmp_path / "none")], "no sweep in"),
-        (["sweep", "paper-loo", "--agent", "zero", "--seeds", "5-1"], "runs backwards"),
+        (["sweep", "paper-loo", "--agent", "zero", "--seeds", "5-1"], "the end is below the start"),
     ]:
         assert main(argv) == 2
         assert match in capsys.readouterr().err

@@ -333,8 +333,10 @@ def _execute(
     cancel = True
     try:
         with _stop_on_sigterm():
+            changed = True
             while queue or inflight:
                 while queue and len(inflight) < res.workers:
+                    changed = True
                     rec = queue.popleft()
                     rec.state, rec.attempts, rec.started, rec.finished = (
                         "running",
@@ -344,9 +346,11 @@ def _execute(
                     )
                     rec.log = str(log_path(rec.key, m.out_dir).relative_to(m.out_dir))
                     inflight[pool.submit(rec.run)] = rec
-                m.save()
+                if changed:
+                    m.save()
                 _show(show, progress, m, keys, res.workers)
                 done, _ = cf.wait(inflight, timeout=1.0, return_when=cf.FIRST_COMPLETED)
+                changed = bool(done)
                 for fut in done:
                     rec = inflight.pop(fut)
                     pool.release(fut)

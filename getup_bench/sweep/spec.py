@@ -102,17 +102,13 @@ def parse_seeds(value: Any, where: str = "seeds") -> tuple[int, ...]:
             raise SweepConfigError(f"{where}: a seed list holds integers only, got {value!r}")
         items = list(value)
     elif isinstance(value, str):
-        items = []
-        for part in value.replace(" ", "").split(","):
-            m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
-            if not m:
-                raise SweepConfigError(
-                    f"{where}: cannot read {part!r} in {value!r}; expected e.g. 0-9 or 0,2,5-7"
-                )
-            lo, hi = int(m[1]), int(m[2] or m[1])
-            if hi < lo:
-                raise SweepConfigError(f"{where}: range {part!r} runs backwards")
-            items += range(lo, hi + 1)
+        from getup_bench.agents.run import RunError
+        from getup_bench.agents.run import parse_seeds as parse_seed_text
+
+        try:
+            items = list(parse_seed_text(value.replace(" ", "")))
+        except RunError as exc:
+            raise SweepConfigError(f"{where}: {exc}") from None
     else:
         raise SweepConfigError(f"{where}: expected seeds like 0-9, 0,2,5 or [0, 1], got {value!r}")
     if not items:
