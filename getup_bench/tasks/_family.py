@@ -54,16 +54,13 @@ class Family:
     def task_ids(self) -> list[str]:
         return task_ids(self.family)
 
-    def spec(self, *args: Any, assets: str | None = None, **selector: Any) -> TaskSpec:
-        return get_spec(self.select(*args, **selector), assets=assets)
-
     def export(self, namespace: dict[str, Any]) -> None:
         """Define ``TASK_IDS``, ``spec``, ``env`` and ``vec_env`` in a family module's namespace."""
         sig = inspect.signature(self.select)
         params = list(sig.parameters.values())
 
         def spec(*args: Any, assets: str | None = None, **selector: Any) -> TaskSpec:
-            return self.spec(*args, assets=assets, **selector)
+            return get_spec(self.select(*args, **selector), assets=assets)
 
         def env(*args: Any, **kwargs: Any) -> gymnasium.Env:
             task_id, kwargs = self._split(params, args, kwargs)
@@ -83,7 +80,9 @@ class Family:
             fn.__module__ = namespace["__name__"]
         namespace.update(TASK_IDS=self.task_ids, spec=spec, env=env, vec_env=vec_env)
 
-    def _split(self, params, args: tuple, kwargs: dict[str, Any]) -> tuple[str, dict[str, Any]]:
+    def _split(
+        self, params: list[inspect.Parameter], args: tuple, kwargs: dict[str, Any]
+    ) -> tuple[str, dict[str, Any]]:
         """Separate the selector arguments from the env kwargs; returns (task id, env kwargs)."""
         names = [p.name for p in params]
         if len(args) > len(names):
@@ -92,10 +91,7 @@ class Family:
         for n in names[len(args) :]:
             if n in kwargs:
                 selector[n] = kwargs.pop(n)
-        task_id = self.select(**selector)
-        assets = kwargs.get("assets")
-        get_spec(task_id, assets=assets)  # validate early with the registry's message
-        return task_id, kwargs
+        return self.select(**selector), kwargs
 
 
 def _signature(fn: Callable, params: list[inspect.Parameter], var: bool) -> inspect.Signature:
