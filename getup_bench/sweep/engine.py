@@ -137,13 +137,16 @@ def _ray_run(runner: Runner, run: Run, out_dir: str) -> str:
 class _RayPool:
     """Each run a Ray task with ``num_cpus``/``num_gpus``; at most ``workers`` submitted at once."""
 
-    def __init__(self, runner: Runner, out_dir: Path, res: Resources, address: str | None) -> None:
+    def __init__(
+        self, runner: Runner, out_dir: Path, cpus_per_run: float, gpus_per_run: float, address: str | None
+    ) -> None:
         try:
             import ray
         except ImportError:
             raise SweepError("--engine ray needs Ray: pip install 'getup-bench[ray]'") from None
-        self.ray = ray
-        self.started = False
+        if cpus_per_run <= 0 or gpus_per_run < 0:
+            raise SweepError("--cpus-per-run must be > 0 and --gpus-per-run >= 0")
+        self.ray, self.started = ray, False
         if not ray.is_initialized():
             kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
             if address:
@@ -151,17 +154,26 @@ class _RayPool:
             else:
                 ray.init(num_cpus=cpu_count(), num_gpus=len(visible_gpus()), **kw)
                 self.started = True
-        self.task = ray.remote(num_cpus=res.cpus_per_run, num_gpus=res.gpus_per_run, max_retries=0)(_ray_run)
+        self.task = ray.remote(num_cpus=cpus_per_run, num_gpus=gpus_per_run, max_retries=0)(_ray_run)
         self.runner, self.out_dir = runner, out_dir
+        self.cpus_per_run, self.gpus_per_run = cpus_per_run, gpus_per_run
         self.refs: dict[cf.Future, Any] = {}
-        self.res = res
 
-    @staticmethod
-    def capacity(res_cpus: float, res_gpus: float, cpus_per_run: float, gpus_per_run: float) -> int:
-        n = int(res_cpus // cpus_per_run)
-        if gpus_per_run > 0:
-            n = min(n, int(res_gpus // gpus_per_run))
-        return n
+    def resources(self, workers: int | None) -> Resources:
+        """``workers``, or as many runs as the cluster's CPUs and GPUs fit."""
+        if workers is None:
+            total = self.ray.cluster_resources()
+            workers = int(total.get("CPU", 0) // self.cpus_per_run)
+            if self.gpus_per_run > 0:
+                workers = min(workers, int(total.get("GPU", 0) // self.gpus_per_run))
+            if workers < 1:
+                raise SweepError(
+                    f"a run needs {self.cpus_per_run:g} CPU(s) and {self.gpus_per_run:g} GPU(s); the Ray "
+                    f"cluster has {total.get('CPU', 0):g} CPU(s) and {total.get('GPU', 0):g} GPU(s)"
+                )
+        elif workers < 1:
+            raise SweepError(f"--workers must be >= 1, got {workers}")
+        return Resources(workers, self.cpus_per_run, self.gpus_per_run)
 
     def submit(self, run: Run) -> cf.Future:
         ref = self.task.remote(self.runner, run, str(self.out_dir))
@@ -179,32 +191,6 @@ class _RayPool:
                     self.ray.cancel(ref, force=True)
         if self.started:
             self.ray.shutdown()
-
-
-def ray_resources(
-    address: str | None, workers: int | None, cpus_per_run: float, gpus_per_run: float
-) -> Resources:
-    """Workers default to what the cluster fits (connects, or starts a local Ray, to ask)."""
-    if workers is not None:
-        if workers < 1:
-            raise SweepError(f"--workers must be >= 1, got {workers}")
-        return Resources(workers, cpus_per_run, gpus_per_run)
-    try:
-        import ray
-    except ImportError:
-        raise SweepError("--engine ray needs Ray: pip install 'getup-bench[ray]'") from None
-    if ray.is_initialized():
-        total = ray.cluster_resources()
-        n = _RayPool.capacity(total.get("CPU", 0), total.get("GPU", 0), cpus_per_run, gpus_per_run)
-    elif address:
-        return Resources(0, cpus_per_run, gpus_per_run)  # resolved after connecting
-    else:
-        n = _RayPool.capacity(cpu_count(), len(visible_gpus()), cpus_per_run, gpus_per_run)
-    if n < 1:
-        raise SweepError(
-            f"a run needs {cpus_per_run:g} CPU / {gpus_per_run:g} GPU; the Ray cluster has too few"
-        )
-    return Resources(n, cpus_per_run, gpus_per_run)
 
 
 def reconcile(m: Manifest, keys: set[RunKey], retry_failed: bool) -> tuple[list[RunRecord], int]:
@@ -262,27 +248,22 @@ def run_sweep(
         m = Manifest.open(out_dir, config)
         keys = {r.key for r in config.runs}
         todo, skipped = reconcile(m, keys, retry_failed)
-        if engine == "local":
-            res, slots = local_resources(workers, cpus_per_run, gpus_per_run)
-        else:
-            res, slots = ray_resources(address, workers, cpus_per_run, gpus_per_run), []
-        m.meta |= {"engine": engine, "address": address, "workers": res.workers,
-                   "cpus_per_run": cpus_per_run, "gpus_per_run": gpus_per_run, "retries": retries}  # fmt: skip
         m.save()
         ran, failed = 0, []
         if todo:
             pool: _LocalPool | _RayPool
             if engine == "local":
+                res, slots = local_resources(workers, cpus_per_run, gpus_per_run)
                 pool = _LocalPool(runner, out_dir, res, slots)
             else:
-                pool = _RayPool(runner, out_dir, res, address)
-                if res.workers == 0:
-                    total = pool.ray.cluster_resources()
-                    n = _RayPool.capacity(
-                        total.get("CPU", 0), total.get("GPU", 0), cpus_per_run, gpus_per_run
-                    )
-                    res = Resources(max(1, n), cpus_per_run, gpus_per_run)
-                    m.meta["workers"] = res.workers
+                pool = _RayPool(runner, out_dir, cpus_per_run, gpus_per_run, address)
+                try:
+                    res = pool.resources(workers)
+                except SweepError:
+                    pool.close(cancel=False)
+                    raise
+            m.meta |= {"engine": engine, "address": address, "workers": res.workers,
+                       "cpus_per_run": cpus_per_run, "gpus_per_run": gpus_per_run, "retries": retries}  # fmt: skip
             ran, failed = _execute(m, keys, todo, pool, res, retries, progress, say)
         results = merge_groups([r.key for r in m.select(keys, "done")], out_dir)
         report_path = None
