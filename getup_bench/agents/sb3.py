@@ -22,7 +22,6 @@ CrossQ preset ``paper`` (uhg-spec §12) and what SB3's CrossQ (sb3-contrib) shar
 
 from __future__ import annotations
 
-import copy
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -170,9 +169,12 @@ class TQCPreset(SACPreset):
 class _DeterministicActor(torch.nn.Module):
     """``obs -> tanh(actor mean) * scale``: the SB3 deterministic action in env units (rad/s)."""
 
-    def __init__(self, actor: torch.nn.Module, scale: float):
+    def __init__(self, model: BaseAlgorithm, scale: float):
         super().__init__()
-        self.actor = copy.deepcopy(actor).cpu().eval()
+        # a fresh actor with the trained weights (deepcopy fails on cached non-leaf tensors)
+        self.actor = model.policy.make_actor()
+        self.actor.load_state_dict(model.actor.state_dict())
+        self.actor.cpu().eval()
         self.scale = float(scale)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
@@ -191,7 +193,7 @@ class SB3Policy(Policy):
         low, high = model.action_space.low, model.action_space.high
         if not np.allclose(low, -high):
             raise ValueError("SB3Policy expects a symmetric action space")
-        self.net = _DeterministicActor(model.actor, float(high[0]))
+        self.net = _DeterministicActor(model, float(high[0]))
         self.env_steps = int(model.num_timesteps)
 
     @torch.no_grad()
