@@ -15,6 +15,7 @@ import importlib
 import io
 import math
 import os
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, ClassVar
@@ -146,7 +147,10 @@ def export_torch_onnx(module: Any, path: str | os.PathLike) -> Path:
     import torch
 
     module = module.cpu().eval()
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+        # The TorchScript exporter is deprecated but takes ~1 s where torch.export takes ~15 s and
+        # prints; small MLPs trace exactly. Switch to dynamo=True once the legacy path goes away.
+        warnings.simplefilter("ignore", DeprecationWarning)
         f = Path(tmp, "policy.onnx")
         torch.onnx.export(
             module,

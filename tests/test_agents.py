@@ -1,0 +1,333 @@
+"""Agents and ``getup-bench run``/``eval``: tiny CPU budgets through the whole pipeline.
+
+train -> evaluate -> result JSON (schema) -> compare -> resume, ONNX round trips, baselines and errors.
+Budgets: a few hundred steps, 2-4 envs, 3 evaluation episodes, 32-state training banks.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from getup_bench.agents import AgentError, get_agent
+from getup_bench.agents.baselines import OnnxPolicy, RandomPolicy, ZeroPolicy
+from getup_bench.agents.run import RunConfig, RunError, parse_seeds, run
+from getup_bench.cli import main
+from getup_bench.results import load_result
+from getup_bench.tasks import get_spec
+from getup_bench.tasks import semantics as sem
+
+TASK = "GetUp-Sigmaban-v0"
+SPEC = get_spec(TASK)
+QUICK = ["--eval-episodes", "3", "--train-bank-size", "32", "--no-progress"]
+SPEC_MAX_STEPS = sem.V0.max_steps
+rng = np.random.default_rng(0)
+OBS = rng.normal(size=(7, 27)).astype(np.float32)
+
+
+@pytest.fixture
+def tiny_presets(monkeypatch):
+    """A ``tiny`` preset per agent: updates start after a few dozen transitions, small nets."""
+    from getup_bench.agents import rslrl, sb3
+
+    common = dict(
+        steps=160, num_envs=2, net_arch=(32, 32), batch_size=32, learning_starts=40, buffer_size=2000
+    )
+    monkeypatch.setitem(
+        sb3.CrossQAgent.presets,
+        "tiny",
+        sb3.CrossQPreset(
+            **common, train_freq=1, gradient_steps=1, renorm_warmup_steps=20, checkpoint_every=80
+        ),
+    )
+    monkeypatch.setitem(sb3.SACAgent.presets, "tiny", sb3.SACPreset(**common, checkpoint_every=80))
+    monkeypatch.setitem(sb3.TQCAgent.presets, "tiny", sb3.TQCPreset(**common, checkpoint_every=80))
+    monkeypatch.setitem(
+        rslrl.PPOAgent.presets,
+        "tiny",
+        rslrl.PPOPreset(steps=192, num_envs=4, num_steps_per_env=16, hidden_dims=(32, 32), save_interval=1),
+    )
+
+
+def _ort(path: Path, obs: np.ndarray) -> np.ndarray:
+    import onnxruntime as ort
+
+    return ort.InferenceSession(str(path)).run(["action"], {"obs": obs})[0]
+
+
+# --- argument handling ---------------------------------------------------------------------------
+def test_parse_seeds():
+    assert parse_seeds("0-3") == (0, 1, 2, 3)
+    assert parse_seeds("5,0,3") == (0, 3, 5)
+    assert parse_seeds("0-2,7,2") == (0, 1, 2, 7)
+    for bad in ["", "a", "3-1", "0..9", "1,,2", "-1"]:
+        with pytest.raises(RunError):
+            parse_seeds(bad)
+
+
+def test_unknown_agent_and_preset_suggest_close_names():
+    with pytest.raises(AgentError, match="Did you mean: crossq"):
+        get_agent("crosq")
+    with pytest.raises(AgentError, match="Did you mean: paper"):
+        get_agent("crossq").preset("papr")
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--agent", "crosq", "--task", TASK], "unknown agent 'crosq'"),
+        (["--agent", "crossq", "--preset", "nope", "--task", TASK], "unknown preset 'nope'"),
+        (["--agent", "zero", "--task", "GetUp-Sigmaban-v9"], "unknown task id"),
+        (["--agent", "zero", "--task", TASK, "--seeds", "0-x"], "bad --seeds"),
+        (["--agent", "onnx", "--task", TASK], "getup-bench eval"),
+        (["--agent", "crossq", "--task", TASK, "--backend", "warp"], "runs on backend"),
+    ],
+)
+def test_run_cli_errors(argv, message, tmp_path, capsys):
+    assert main(["run", *argv, "--out", str(tmp_path)]) == 2
+    assert message in capsys.readouterr().err
+
+
+# --- adapters ------------------------------------------------------------------------------------
+def test_sb3_vecenv_reports_terminal_observation_and_success():
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from getup_bench.agents.sb3 import SB3VecEnv
+    from getup_bench.tasks.envs import GetUpVectorEnv
+
+    venv = VecMonitor(SB3VecEnv(GetUpVectorEnv(TASK, num_envs=2, seed=0, train_bank_size=32)))
+    venv.seed(3)
+    obs = venv.reset()
+    assert obs.shape == (2, 27) and obs.dtype == np.float32
+    ended = []
+    for _ in range(SPEC_MAX_STEPS + 1):
+        obs, rew, dones, infos = venv.step(np.zeros((2, 5), np.float32))
+        assert rew.shape == (2,) and dones.dtype == bool
+        for i in np.flatnonzero(dones):
+            info = infos[i]
+            assert info["terminal_observation"].shape == (27,)
+            assert isinstance(info["is_success"], bool) and "episode" in info
+            ended.append(info)
+    assert ended, "an episode lasts at most 100 steps"
+    assert all(i["TimeLimit.truncated"] == (i["episode"]["l"] == SPEC_MAX_STEPS) for i in ended)
+    venv.close()
+
+
+def test_rslrl_env_resets_done_envs_and_reports_timeouts():
+    import torch
+
+    from getup_bench.agents.rslrl import RslRlVecEnv
+    from getup_bench.tasks.envs import make_core
+
+    _, core = make_core(TASK, 3, seed=0, train_bank_size=32)
+    env = RslRlVecEnv(core, TASK)
+    obs = env.get_observations()
+    assert obs["policy"].shape == (3, 27) and obs["policy"].dtype == torch.float32
+    timeouts = 0
+    for _ in range(SPEC_MAX_STEPS):
+        obs, rew, dones, extras = env.step(torch.zeros(3, 5))
+        timeouts += int(extras["time_outs"].sum())
+        assert torch.all(env.episode_length_buf[dones.bool()] == 0)
+    # zero actions rarely fall over further: most envs time out after exactly 100 steps
+    assert timeouts >= 1 and env.finished
+    env.close()
+
+
+# --- ONNX round trips ----------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["crossq", "sac", "tqc", "ppo"])
+def test_policy_save_load_and_onnx_round_trip(name, tiny_presets, tmp_path):
+    agent = get_agent(name)
+    policy = agent.train(SPEC, 96, 0, tmp_path / "train", preset="tiny", progress=False, train_bank_size=32)
+    act = policy(OBS)
+    assert act.shape == (7, 5) and np.all(np.abs(act) <= 2 * math.pi + 1e-6)
+    assert np.array_equal(policy(OBS), act), "policies are deterministic"
+    saved = policy.save(tmp_path / f"policy{agent.policy_class.suffix}")
+    assert np.array_equal(agent.policy_class.load(saved)(OBS), act)
+    onnx_file = policy.export_onnx(tmp_path / "policy.onnx")
+    np.testing.assert_allclose(_ort(onnx_file, OBS), act, atol=1e-5, rtol=0)
+    np.testing.assert_allclose(_ort(onnx_file, OBS[:1]), act[:1], atol=1e-5, rtol=0)  # dynamic batch
+    np.testing.assert_allclose(OnnxPolicy.load(onnx_file)(OBS), act, atol=1e-5, rtol=0)
+
+
+def test_sb3_resumes_from_checkpoint(tiny_presets, tmp_path, monkeypatch):
+    from sb3_contrib import CrossQ
+
+    agent = get_agent("crossq")
+    kw = dict(preset="tiny", progress=False, train_bank_size=32)
+    agent.train(SPEC, 120, 0, tmp_path, **kw)
+    assert (tmp_path / "checkpoint.zip").exists() and (tmp_path / "checkpoint_buffer.pkl").exists()
+    loaded = []
+    real_load = CrossQ.load
+    monkeypatch.setattr(CrossQ, "load", lambda *a, **k: loaded.append(a) or real_load(*a, **k))
+    policy = agent.train(SPEC, 200, 0, tmp_path, **kw)
+    assert loaded and policy.env_steps == 200
+    assert policy.model.replay_buffer.size() >= 80  # the checkpointed transitions came back
+
+
+# --- baselines -----------------------------------------------------------------------------------
+def test_zero_and_random_baselines(tmp_path):
+    assert not ZeroPolicy()(OBS).any()
+    onnx_file = ZeroPolicy().export_onnx(tmp_path / "zero.onnx")
+    assert not OnnxPolicy.load(onnx_file)(OBS).any()
+    a, b = RandomPolicy(4)(OBS), RandomPolicy(4)(OBS)
+    assert np.array_equal(a, b) and not np.array_equal(a, RandomPolicy(5)(OBS))
+    assert np.abs(a).max() <= 2 * math.pi and np.abs(a).max() > 3
+    path = RandomPolicy(4).save(tmp_path / "random.json")
+    assert np.array_equal(RandomPolicy.load(path)(OBS), a)
+    with pytest.raises(AgentError):
+        ZeroPolicy.load(path)
+
+
+def _onnx_model(n_in: int, n_out: int, path: Path, value: float = 0.5) -> Path:
+    """A constant policy ``action = value`` (+ 0 x obs) with the given input/output widths."""
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+
+    w = numpy_helper.from_array(np.zeros((n_in, n_out), np.float32), "w")
+    b = numpy_helper.from_array(np.full(n_out, value, np.float32), "b")
+    graph = helper.make_graph(
+        [helper.make_node("Gemm", ["x", "w", "b"], ["y"])],
+        "const",
+        [helper.make_tensor_value_info("x", TensorProto.FLOAT, ["n", n_in])],
+        [helper.make_tensor_value_info("y", TensorProto.FLOAT, ["n", n_out])],
+        [w, b],
+    )
+    path.write_bytes(
+        helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)]).SerializeToString()
+    )
+    onnx.checker.check_model(str(path))
+    return path
+
+
+def test_onnx_baseline_validates_shapes_and_scales(tmp_path):
+    ok = _onnx_model(27, 5, tmp_path / "ok.onnx")
+    np.testing.assert_allclose(
+        OnnxPolicy.load(ok, action_scale=2 * math.pi)(OBS), np.full((7, 5), math.pi), 1e-6
+    )
+    standard = OnnxPolicy.load(ok, action_scale=4.0).export_onnx(tmp_path / "std.onnx")
+    np.testing.assert_allclose(
+        _ort(standard, OBS), np.full((7, 5), 2.0)
+    )  # renamed obs/action, scale baked in
+    with pytest.raises(AgentError, match="input"):
+        OnnxPolicy.load(_onnx_model(26, 5, tmp_path / "in.onnx"))
+    with pytest.raises(AgentError, match=r"output of shape \[N, 5\]"):
+        OnnxPolicy.load(_onnx_model(27, 4, tmp_path / "out.onnx"))
+    (tmp_path / "junk.onnx").write_bytes(b"\x80\x04not a model")
+    with pytest.raises(AgentError, match="not an ONNX model"):
+        OnnxPolicy.load(tmp_path / "junk.onnx")
+    with pytest.raises(AgentError, match="action-scale"):
+        OnnxPolicy.load(ok, action_scale=0)
+
+
+# --- the whole pipeline --------------------------------------------------------------------------
+def test_run_eval_compare_and_resume(tiny_presets, tmp_path, capsys):
+    out = tmp_path / "runs"
+    argv = ["run", "--agent", "crossq", "--preset", "tiny", "--task", TASK, "--out", str(out), *QUICK]
+    assert main([*argv, "--seeds", "0-1"]) == 0
+    root = out / TASK / "crossq-tiny"
+    res = load_result(root / "result.json")  # validates against the schema
+    assert [s["seed"] for s in res["seeds"]] == [0, 1]
+    assert res["agent"]["hyperparameters"]["net_arch"] == [32, 32]
+    assert res["summary"]["sigmaban"]["n_seeds"] == 2 and not res["summary"]["sigmaban"]["zero_shot"]
+    assert all(s["per_robot"]["sigmaban"]["episodes"] == 3 for s in res["seeds"])
+    assert res["seeds"][0]["env_steps"] >= 160 and res["versions"]["sb3_contrib"]
+    for k in (0, 1):
+        assert {"eval.json", "train.json", "policy.zip", "policy.onnx", "tb"} <= {
+            p.name for p in (root / f"seed-{k}").iterdir()
+        }
+
+    # the exported policy evaluates to the same episodes through `getup-bench eval`
+    eval_out = tmp_path / "onnx-result.json"
+    onnx_argv = ["eval", "--policy", str(root / "seed-0/policy.onnx"), "--task", TASK, "--out", str(eval_out)]
+    assert main([*onnx_argv, "--eval-episodes", "3"]) == 0
+    via_onnx = load_result(eval_out)
+    assert (
+        via_onnx["seeds"][0]["per_robot"]["sigmaban"]["successes"]
+        == res["seeds"][0]["per_robot"]["sigmaban"]["successes"]
+    )
+
+    # compare against the zero baseline
+    assert main(["run", "--agent", "zero", "--task", TASK, "--out", str(out), "--seeds", "0-1", *QUICK]) == 0
+    zero = out / TASK / "zero-default" / "result.json"
+    assert load_result(zero)["seeds"][0]["env_steps"] == 0
+    capsys.readouterr()
+    assert main(["compare", str(root / "result.json"), str(zero)]) == 0
+    assert "sigmaban" in capsys.readouterr().out
+
+    # killed during seed 1: its files are gone; a restart keeps seed 0 and redoes only seed 1
+    kept = {p: p.stat().st_mtime_ns for p in (root / "seed-0").iterdir() if p.is_file()}
+    for p in sorted((root / "seed-1").rglob("*"), reverse=True):
+        p.rmdir() if p.is_dir() else p.unlink()
+    assert main([*argv, "--seeds", "0-1"]) == 0
+    assert {p: p.stat().st_mtime_ns for p in kept} == kept
+    assert (root / "seed-1" / "eval.json").exists()
+    assert [s["seed"] for s in load_result(root / "result.json")["seeds"]] == [0, 1]
+
+    # a trained but not yet evaluated seed is evaluated without retraining
+    (root / "seed-1" / "eval.json").unlink()
+    policy_mtime = (root / "seed-1" / "policy.zip").stat().st_mtime_ns
+    assert main([*argv, "--seeds", "1"]) == 0
+    assert (root / "seed-1" / "policy.zip").stat().st_mtime_ns == policy_mtime
+
+    # other settings in the same folder are refused
+    capsys.readouterr()
+    assert main([*argv, "--seeds", "0", "--steps", "999"]) == 2
+    assert "other settings" in capsys.readouterr().err
+
+
+def test_ppo_run_and_resume_from_rslrl_checkpoint(tiny_presets, tmp_path):
+    cfg = RunConfig(
+        agent="ppo",
+        task=TASK,
+        preset="tiny",
+        seeds=(0,),
+        out=tmp_path,
+        progress=False,
+        eval_episodes=3,
+        train_bank_size=32,
+    )
+    res = run(cfg, log=lambda _: None)
+    seed_dir = tmp_path / TASK / "ppo-tiny" / "seed-0"
+    assert res["seeds"][0]["env_steps"] == 192 and (seed_dir / "policy.onnx").exists()
+    assert res["agent"]["hyperparameters"]["runner_cfg"]["algorithm"]["class_name"] == "PPO"
+    assert sorted(p.name for p in seed_dir.glob("model_*.pt")) == ["model_0.pt", "model_1.pt", "model_2.pt"]
+    # resume mid-training: keep only the first checkpoint, ask for more iterations
+    for name in ("model_1.pt", "model_2.pt"):
+        (seed_dir / name).unlink()
+    policy = get_agent("ppo").train(SPEC, 256, 0, seed_dir, preset="tiny", progress=False, train_bank_size=32)
+    assert policy.env_steps == 256
+    assert sorted(p.name for p in seed_dir.glob("model_*.pt")) == [
+        "model_0.pt",
+        "model_1.pt",
+        "model_2.pt",
+        "model_3.pt",
+    ]
+
+
+@pytest.mark.slow
+def test_video_of_eval_episodes(tmp_path):
+    pytest.importorskip("imageio_ffmpeg")
+    from getup_bench.agents.video import record_video
+    from getup_bench.robots.render import RenderError
+
+    try:
+        path = record_video(ZeroPolicy(), TASK, tmp_path / "v.mp4", episodes=1)
+    except RenderError as exc:
+        pytest.skip(f"no headless GL: {exc}")
+    import imageio.v2 as imageio
+
+    reader = imageio.get_reader(path)
+    assert reader.count_frames() >= 20 and reader.get_data(0).shape[2] == 3
+
+
+@pytest.mark.slow
+def test_ppo_on_warp_cpu(tiny_presets, tmp_path):
+    pytest.importorskip("mujoco_warp")
+    pytest.importorskip("getup_bench.backends.warp")
+    policy = get_agent("ppo").train(
+        SPEC, 64, 0, tmp_path, backend="warp", device="cpu", preset="tiny", progress=False, train_bank_size=32
+    )
+    assert policy(OBS).shape == (7, 5)
