@@ -307,6 +307,20 @@ def test_ppo_run_and_resume_from_rslrl_checkpoint(tiny_presets, tmp_path):
     ]
 
 
+def test_ppo_time_limit_stops_after_an_iteration(tiny_presets, tmp_path, monkeypatch):
+    import dataclasses
+
+    from getup_bench.agents import rslrl
+
+    tiny = rslrl.PPOAgent.presets["tiny"]
+    monkeypatch.setitem(rslrl.PPOAgent.presets, "capped", dataclasses.replace(tiny, time_limit_s=0.0))
+    policy = get_agent("ppo").train(
+        SPEC, 10_000, 0, tmp_path, preset="capped", progress=False, train_bank_size=32
+    )
+    assert policy.env_steps == 4 * 16  # one iteration of 4 envs x 16 steps
+    assert [p.name for p in tmp_path.glob("model_*.pt")] == ["model_0.pt"]
+
+
 @pytest.mark.slow
 def test_video_of_eval_episodes(tmp_path):
     pytest.importorskip("imageio_ffmpeg")

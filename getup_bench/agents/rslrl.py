@@ -17,6 +17,7 @@ import copy
 import math
 import os
 import re
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
@@ -122,6 +123,7 @@ class PPOPreset:
     obs_normalization: bool = True
     init_std: float = 0.5  # in normalized action units (x 2*pi rad/s)
     save_interval: int = 50  # iterations between checkpoints
+    time_limit_s: float | None = None  # stop after the iteration that crosses this wall time
     action_convention: str = field(default="2*pi*clip(raw,-1,1)", compare=False)
 
     def actor_cfg(self) -> dict[str, Any]:
@@ -213,6 +215,10 @@ class PPOPolicy(Policy):
 
 
 # --- runner ----------------------------------------------------------------------------------
+class _TimeUp(Exception):
+    """Raised after an iteration once the preset's wall-time limit has passed."""
+
+
 class _Runner(OnPolicyRunner):
     """OnPolicyRunner whose checkpoints are written atomically and count completed iterations."""
 
@@ -244,7 +250,7 @@ class PPOAgent(Agent):
             steps=200_000, num_envs=16, num_steps_per_env=64, hidden_dims=(256, 128), save_interval=20
         ),
         "gpu": PPOPreset(
-            steps=100_000_000,
+            steps=500_000_000,  # an upper bound: time_limit_s ends the run
             num_envs=4096,
             backend="warp",
             device="cuda",
@@ -255,6 +261,7 @@ class PPOAgent(Agent):
             entropy_coef=0.005,
             hidden_dims=(512, 256, 128),
             save_interval=100,
+            time_limit_s=600.0,
         ),
     }
 
@@ -278,6 +285,7 @@ class PPOAgent(Agent):
         resume: bool = True,
         train_bank_size: int | None = None,
     ) -> Policy:
+        started = time.monotonic()
         p = self.preset(preset)
         backend = backend or p.backend
         self.check_backend(backend)
@@ -302,15 +310,23 @@ class PPOAgent(Agent):
         # rsl-rl prints a block per iteration: it goes to rsl_rl.log, the progress bar to stderr
         with open(out / "rsl_rl.log", "a", encoding="utf-8") as log, contextlib.redirect_stdout(log):
             try:
-                policy = self._learn(env, p, out, iterations, seed, progress, resume)
+                actor, completed = self._learn(env, p, out, iterations, seed, progress, resume, started)
             finally:
                 env.close()
-        return PPOPolicy(policy, p.actor_cfg(), env_steps=iterations * per_iter)
+        return PPOPolicy(actor, p.actor_cfg(), env_steps=completed * per_iter)
 
     @staticmethod
     def _learn(
-        env: RslRlVecEnv, p: PPOPreset, out: Path, iterations: int, seed: int, progress: bool, resume: bool
-    ) -> torch.nn.Module:
+        env: RslRlVecEnv,
+        p: PPOPreset,
+        out: Path,
+        iterations: int,
+        seed: int,
+        progress: bool,
+        resume: bool,
+        started: float,
+    ) -> tuple[torch.nn.Module, int]:
+        """Run (or resume) the iterations; returns the actor and the completed iteration count."""
         per_iter = env.num_envs * p.num_steps_per_env
         runner = _Runner(env, p.runner_cfg(), log_dir=str(out), device=str(env.device))
         done = 0
@@ -321,17 +337,24 @@ class PPOAgent(Agent):
             runner.current_learning_iteration = done
         bar = ProgressBar(iterations * per_iter, f"ppo seed {seed}", progress, initial=done * per_iter)
         log_iteration = runner.logger.log
+        completed = [done]
 
         def log_and_advance(*args, **kwargs) -> None:
             log_iteration(*args, **kwargs)
             ended = torch.cat(env.finished).numpy() if env.finished else None
             env.finished.clear()
             bar.update(per_iter, ended)
+            completed[0] += 1
+            if p.time_limit_s is not None and time.monotonic() - started > p.time_limit_s:
+                raise _TimeUp
 
         runner.logger.log = log_and_advance
         try:
             if iterations > done:
                 runner.learn(iterations - done)
+        except _TimeUp:
+            runner.save(str(out / f"model_{runner.current_learning_iteration}.pt"))
+            runner.logger.stop_logging_writer()
         finally:
             bar.close()
-        return runner.get_inference_policy("cpu")
+        return runner.get_inference_policy("cpu"), completed[0]
