@@ -144,6 +144,7 @@ def test_bank_states_are_fallen_not_standing():
     core.reset(np.arange(48), robots=np.zeros(48, dtype=int), bank_index=np.arange(48))
     now = sem.Readings.parse(core.backend.read())
     assert not sem.in_stand_band(sem.head_height(now.head_z, now.feet_z), robot.nominal_head_height).any()
+    assert (np.abs(sem.trunk_pitch(now.trunk_quat)) <= sem.V0.terminate_pitch).all()
 
 
 def test_multi_robot_training_env_draws_only_training_robots():

@@ -46,6 +46,9 @@ def main(argv: list[str] | None = None) -> int:
     except CliError as exc:
         print(f"getup-bench: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into `head` and the like
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

@@ -104,8 +104,10 @@ def describe(spec: TaskSpec) -> str:
         ranges = ", ".join(f"{k} ±{v:g}" for k, v in _fields(dr))
         off = all(v == 0 for _, v in _fields(dr))
         lines.append(f"  {f'DR ({title})':<14} {'none' if off else ranges}")
+    from getup_bench.tasks.envs import default_train_bank_size
+
     b = spec.banks
-    train_size = b.train_size if spec.procedural is None else max(64, b.train_size // 8)  # as task_banks
+    train_size = default_train_bank_size(spec)
     per = " per morphology" if spec.procedural is not None else " per robot"
     lines += [
         f"  banks          generator {b.generator}",

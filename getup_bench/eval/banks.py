@@ -4,7 +4,8 @@ Generator ``fall-v1`` (uhg-spec §7, ``randomize_fall``): the five pitch targets
 U[-pi, pi] and clipped to the ctrl range (left and right alike; other actuators hold the reset
 targets); the robot, at its nominal joint pose, is placed with the trunk site at 0.4 m and trunk
 pitch U[-90, 90] deg, zero velocity, and simulated for 2 s. Settled states whose head is already
-within the success band, or that went unstable, are rejected. The bank stores qpos and the full
+within the success band, that would terminate at once (trunk pitch beyond 135 deg), or that went
+unstable are rejected. The bank stores qpos and the full
 ctrl vector. Every candidate is rolled out independently, so a bank is bit-identical when rebuilt
 from the same model, generator, seed and size.
 """
@@ -158,7 +159,8 @@ def generate_bank(
         final, block, stable = _settle(robot, state, ctrl, threads)
         r = sem.Readings.parse(block)
         standing = sem.in_stand_band(sem.head_height(r.head_z, r.feet_z), robot.nominal_head_height)
-        keep = np.flatnonzero(stable & ~standing)[: size - have]
+        inverted = np.abs(sem.trunk_pitch(r.trunk_quat)) > sem.V0.terminate_pitch  # would end at once
+        keep = np.flatnonzero(stable & ~standing & ~inverted)[: size - have]
         kept_q.append(final[keep, 1 : 1 + robot.nq])
         kept_c.append(ctrl[keep])
         have += keep.size

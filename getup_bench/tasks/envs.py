@@ -61,14 +61,19 @@ def task_robots(spec: TaskSpec, split: str) -> list[Robot]:
     return [_robot(n, spec.assets) for n in names]
 
 
+def default_train_bank_size(spec: TaskSpec) -> int:
+    """States per training robot: procedural tasks spread the budget over many morphologies."""
+    b = spec.banks
+    return b.train_size if spec.procedural is None else max(64, b.train_size // 8)
+
+
 def task_banks(
     spec: TaskSpec, robots: list[Robot], split: str, progress: bool = False, train_size: int | None = None
 ) -> list[Bank]:
     """Each robot's bank (cached). ``train_size`` overrides the training-bank size (quick tests)."""
     b = spec.banks
     if split == "train":
-        size = b.train_size if spec.procedural is None else max(64, b.train_size // 8)
-        size = train_size or size
+        size = train_size or default_train_bank_size(spec)
         return [load_or_build(r, "train", b.train_seed, size, b.generator, progress) for r in robots]
     return [load_or_build(r, "eval", b.eval_seed, b.eval_size, b.generator, progress) for r in robots]
 
