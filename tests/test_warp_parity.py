@@ -1,0 +1,219 @@
+"""MuJoCo-Warp backend vs the CPU MuJoCo backend: same states, same actions, same task outputs.
+
+Runs on Warp's CPU device (CI) with 4 worlds; ``-m gpu`` repeats two robots on CUDA.
+
+Tolerances. Warp integrates in float32 and contacts make trajectories chaotic, so rounding-level
+differences (1e-6) grow at a robot- and state-dependent rate: on some robots they stay at 1e-5
+for 30 control steps, on others one world's gyro reads 0.15 rad/s apart after 6 steps. A per-step
+maximum would need a tolerance so wide it could not catch anything by step 20. So:
+
+* the observation right after reset, and the first control step, must match tightly (scaled error
+  1e-4 and 1e-3; measured here: <= 1e-5 on every robot): a wrong ramp, tap, sensor, actuator
+  mapping or model field moves q by 1e-2 rad or more within one step;
+* for 20 control steps, terminations must be identical, the *median* over worlds of the scaled
+  positional error (q, trunk angles, head height) must stay below 0.02 (measured: <= 7.5e-4), and
+  each world's return must agree to 2 % (measured: <= 0.4 %) -- chaos in one world of four cannot
+  break these, a systematic error does;
+* ``test_parity_check_detects_a_mismatch`` plants a 20 % servo-gain error on the warp side and
+  asserts that the same checks fail, so the comparison is not vacuous.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco_warp")
+torch = pytest.importorskip("torch")
+
+from getup_bench.backends import make_backend  # noqa: E402
+from getup_bench.eval.banks import generate_bank  # noqa: E402
+from getup_bench.robots import BUILTIN_ROBOTS, builtin, load  # noqa: E402
+from getup_bench.tasks import semantics as sem  # noqa: E402
+from getup_bench.tasks.core import GetUpCore  # noqa: E402
+from getup_bench.tasks.spec import NO_RANDOMIZATION  # noqa: E402
+
+N_ENVS = 4
+N_STEPS = 20
+FAST_ROBOTS = ("bez1", "wolfgang")  # the rest run under -m slow (Warp CPU compile, see docs/performance.md)
+# Observation layout (semantics.observation): q, qdot, ctrl, trunk rpy, gyro, head height, prev action.
+OBS_SCALE = np.concatenate(
+    [np.ones(5), np.full(5, 10.0), np.ones(5), np.ones(3), np.full(3, 5.0), [0.5], np.ones(5)]
+)
+POSITIONAL = np.r_[0:5, 15:18, 21]
+ANGLES = np.r_[15:18]
+TOL_RESET, TOL_FIRST, TOL_POS_MEDIAN, TOL_RETURN = 1e-4, 1e-3, 0.02, 0.02
+
+
+def _scaled_error(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = np.abs(a - b)
+    d[:, ANGLES] = np.abs(np.angle(np.exp(1j * (a[:, ANGLES] - b[:, ANGLES]))))  # trunk angles wrap
+    return d / OBS_SCALE
+
+
+def _cores(robot, device: str, seed: int = 0):
+    bank = generate_bank(robot, N_ENVS, seed)
+    cpu = GetUpCore(make_backend("mujoco", [robot], N_ENVS), [bank], NO_RANDOMIZATION, seed=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        be = make_backend("warp", [robot], N_ENVS, device=device)
+    gpu = GetUpCore(be, [bank], NO_RANDOMIZATION, seed=0)
+    return cpu, gpu
+
+
+def rollout_pair(robot, device: str = "cpu", gain_scale: float = 1.0, nsteps: int = N_STEPS) -> dict:
+    """Run both backends from the same bank states with the same actions; return the comparison.
+
+    ``gain_scale`` != 1 scales the servo gains of the warp side only (a planted physics bug).
+    """
+    cpu, gpu = _cores(robot, device)
+    ids = np.arange(N_ENVS)
+    o_cpu = cpu.reset(ids, robots=[0] * N_ENVS, bank_index=ids)
+    o_gpu = gpu.reset(ids, robots=[0] * N_ENVS, bank_index=ids).cpu().numpy()
+    if gain_scale != 1.0:
+        f = {k: np.repeat(v[None], N_ENVS, axis=0) for k, v in gpu.backend.default_model_fields(0).items()}
+        f["actuator_gainprm"][:, :, 0] *= gain_scale
+        f["actuator_biasprm"][:, :, 1] *= gain_scale
+        gpu.backend.set_model_fields(ids, 0, f)
+    gpu.time_ratio[:] = torch.as_tensor(cpu.time_ratio)  # the two samplers draw different streams
+    rng = np.random.default_rng(1)
+    alive = np.ones(N_ENVS, dtype=bool)
+    out = {"reset": _scaled_error(o_cpu, o_gpu).max(), "first": None, "pos_median": [], "term_mismatch": 0}
+    ret_cpu, ret_gpu = np.zeros(N_ENVS), np.zeros(N_ENVS)
+    t0 = time.perf_counter()
+    for k in range(nsteps):
+        a = rng.uniform(-sem.V0.vmax / 2, sem.V0.vmax / 2, (N_ENVS, 5))
+        r_cpu, r_gpu = cpu.step(a), gpu.step(a)
+        obs_gpu = r_gpu.obs.cpu().numpy()
+        err = _scaled_error(r_cpu.obs, obs_gpu)
+        if k == 0:
+            out["first"] = float(np.median(err.max(axis=1)))
+        if alive.any():
+            out["pos_median"].append(float(np.median(err[alive][:, POSITIONAL].max(axis=1))))
+        term_gpu = r_gpu.terminated.cpu().numpy()
+        out["term_mismatch"] += int((r_cpu.terminated != term_gpu)[alive].sum())
+        ret_cpu += np.where(alive, r_cpu.reward, 0.0)
+        ret_gpu += np.where(alive, r_gpu.reward.cpu().numpy(), 0.0)
+        alive &= ~r_cpu.terminated
+    out["return_rel"] = float(np.max(np.abs(ret_cpu - ret_gpu) / np.maximum(np.abs(ret_cpu), 1.0)))
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def assert_parity(out: dict) -> None:
+    assert out["reset"] < TOL_RESET, out
+    assert out["first"] < TOL_FIRST, out
+    assert out["term_mismatch"] == 0, out
+    assert max(out["pos_median"]) < TOL_POS_MEDIAN, out
+    assert out["return_rel"] < TOL_RETURN, out
+
+
+SLOW_ROBOTS = [r for r in BUILTIN_ROBOTS if r not in FAST_ROBOTS]
+
+
+@pytest.mark.parametrize(
+    "name", [*FAST_ROBOTS, *(pytest.param(r, marks=pytest.mark.slow) for r in SLOW_ROBOTS)]
+)
+def test_builtin_parity_warp_cpu(name):
+    assert_parity(rollout_pair(builtin(name)))
+
+
+def test_official_wolfgang_parity(uhg_dir):
+    robot = load("uhg:wolfgang", assets_dir=uhg_dir)
+    assert robot.model.opt.noslip_iterations == 0
+    assert_parity(rollout_pair(robot))
+
+
+def test_parity_check_detects_a_mismatch():
+    """Servo gains 20 % off on the warp side: both the first-step and the 20-step checks fail."""
+    out = rollout_pair(builtin(FAST_ROBOTS[0]), gain_scale=0.8, nsteps=8)
+    assert out["first"] > TOL_FIRST, out
+    assert max(out["pos_median"]) > TOL_POS_MEDIAN, out
+    with pytest.raises(AssertionError):
+        assert_parity(out)
+
+
+def test_reset_subset_and_bound_slots():
+    """Resetting some worlds leaves the others untouched; slots cannot change robot."""
+    robots = [builtin("bez1"), builtin("wolfgang")]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        be = make_backend("warp", robots, 4, device="cpu")
+    assert be.env_robot.tolist() == [0, 0, 1, 1]
+    assert not be.can_switch_robots
+    zeros = np.zeros((4, 5))
+    be.step(zeros, zeros, 2, (1, 2))
+    before = be.read()
+    q1 = be.get_qpos(1).copy()
+    r = robots[0]
+    q = r.nominal_qpos.copy()
+    q[2] += 0.05
+    be.set_state(np.array([0]), 0, q[None], r.hold_ctrl()[None])
+    be.advance(np.array([0]), 1)
+    after = be.read()
+    assert torch.equal(after[1:], before[1:])
+    np.testing.assert_array_equal(be.get_qpos(1), q1)
+    assert not torch.equal(after[0], before[0])
+    with pytest.raises(ValueError, match="owns slots"):
+        be.set_state(np.array([2]), 0, q[None], r.hold_ctrl()[None])
+
+
+def test_overflow_is_an_error():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        be = make_backend("warp", [builtin("bez1")], 2, device="cpu", nconmax=1, njmax=4)
+    r = be.robots[0]
+    bank = generate_bank(r, 2, 0)
+    be.set_state(np.arange(2), 0, bank.qpos, bank.ctrl)
+    with pytest.raises(RuntimeError, match="njmax=|nconmax="):
+        be.advance(np.arange(2), 1)
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("name", FAST_ROBOTS)
+def test_builtin_parity_cuda(name):
+    if not torch.cuda.is_available():
+        pytest.skip("no CUDA device")
+    assert_parity(rollout_pair(builtin(name), device="cuda"))
+
+
+def test_model_fields_parity_and_randomized_torch_path():
+    """Per-world model fields land in the right worlds; the randomized task runs on torch tensors."""
+    from getup_bench.tasks.spec import DomainRandomization
+
+    robot = builtin(FAST_ROBOTS[0])
+    cpu, gpu = _cores(robot, "cpu")
+    ids = np.arange(N_ENVS)
+    nominal = cpu.backend.default_model_fields(0)
+    fields = {k: np.repeat(v[None], N_ENVS, axis=0) for k, v in nominal.items()}
+    fields["geom_friction"][:, :, 0] *= np.array([0.3, 1.0, 1.5, 0.6])[:, None]
+    fields["actuator_gainprm"][:, :, 0] *= 0.5
+    fields["actuator_biasprm"][:, :, 1] *= 0.5
+    fields["body_mass"][1::2] *= 1.3
+    for core in (cpu, gpu):
+        core.reset(ids, robots=[0] * N_ENVS, bank_index=ids)
+        core.backend.set_model_fields(ids, 0, fields)
+    gpu.time_ratio[:] = torch.as_tensor(cpu.time_ratio)
+    a = np.full((N_ENVS, 5), 2.0)
+    for _ in range(3):
+        r_cpu, r_gpu = cpu.step(a), gpu.step(a)
+        err = _scaled_error(r_cpu.obs, r_gpu.obs.cpu().numpy())
+        assert np.median(err.max(axis=1)) < TOL_FIRST
+    # Same actions on nominal fields give different observations: the fields took effect.
+    _, ref = _cores(robot, "cpu")
+    ref.reset(ids, robots=[0] * N_ENVS, bank_index=ids)
+    ref.time_ratio[:] = gpu.time_ratio
+    for _ in range(3):
+        r_ref = ref.step(a)
+    assert np.abs(r_ref.obs.cpu().numpy() - r_gpu.obs.cpu().numpy()).max() > 1e-2
+    # Full randomization (fields + IMU offset) through GetUpCore's torch path.
+    rand = GetUpCore(gpu.backend, gpu.banks, DomainRandomization(), seed=3)
+    obs = rand.reset(ids)
+    assert obs.dtype == torch.float32 and obs.shape == (N_ENVS, sem.OBS_DIM)
+    res = rand.step(torch.zeros((N_ENVS, 5), dtype=torch.float64))
+    assert torch.isfinite(res.obs).all() and res.reward.dtype == torch.float64
+    body_mass = gpu.backend._fields[0]["body_mass"]
+    assert not torch.allclose(body_mass[0], body_mass[1])
