@@ -136,6 +136,27 @@ def test_rslrl_env_resets_done_envs_and_reports_timeouts():
     env.close()
 
 
+def test_crossq_paper_preset_builds_the_uhg_spec_model():
+    """uhg-spec §12: 512-512-256 actor and critics, every 4 vec-steps 512 updates, Adam b1 0.5."""
+    import dataclasses
+
+    from sb3_contrib import CrossQ
+
+    from getup_bench.agents.sb3 import CrossQAgent, SB3VecEnv
+    from getup_bench.tasks.envs import GetUpVectorEnv
+
+    p = CrossQAgent.presets["paper"]
+    assert (p.steps, p.num_envs, p.buffer_size) == (600_000, 16, 1_000_000)
+    env = SB3VecEnv(GetUpVectorEnv(TASK, num_envs=p.num_envs, train_bank_size=32))
+    m = CrossQ("MlpPolicy", env, device="cpu", **dataclasses.replace(p, buffer_size=64).kwargs())
+    widths = lambda seq: [x.out_features for x in seq if hasattr(x, "out_features")]  # noqa: E731
+    assert widths(m.actor.latent_pi) == [512, 512, 256] and widths(m.critic.qf0) == [512, 512, 256, 1]
+    assert (m.train_freq.frequency, m.train_freq.unit.value, m.gradient_steps) == (4, "step", 512)
+    assert (m.learning_starts, m.batch_size, m.policy_delay, m.gamma) == (100_000, 256, 3, 0.99)
+    assert m.actor.optimizer.defaults["betas"] == (0.5, 0.999) and m.learning_rate == 1e-3
+    env.close()
+
+
 # --- ONNX round trips ----------------------------------------------------------------------------
 @pytest.mark.parametrize("name", ["crossq", "sac", "tqc", "ppo"])
 def test_policy_save_load_and_onnx_round_trip(name, tiny_presets, tmp_path):
