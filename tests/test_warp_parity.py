@@ -139,9 +139,12 @@ def test_parity_check_detects_a_mismatch():
 def test_reset_subset_and_bound_slots():
     """Resetting some worlds leaves the others untouched; slots cannot change robot."""
     robots = [builtin("bez1"), builtin("wolfgang")]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+    if torch.cuda.is_available():
         be = make_backend("warp", robots, 4, device="cpu")
+    else:  # the default device falls back to Warp's CPU device, with a warning
+        with pytest.warns(UserWarning, match="Warp's CPU device"):
+            be = make_backend("warp", robots, 4)
+    assert be.device == "cpu"
     assert be.env_robot.tolist() == [0, 0, 1, 1]
     assert not be.can_switch_robots
     zeros = np.zeros((4, 5))
@@ -217,3 +220,19 @@ def test_model_fields_parity_and_randomized_torch_path():
     assert torch.isfinite(res.obs).all() and res.reward.dtype == torch.float64
     body_mass = gpu.backend._fields[0]["body_mass"]
     assert not torch.allclose(body_mass[0], body_mass[1])
+
+
+def test_missing_warp_names_the_extra(monkeypatch):
+    import importlib
+    import sys
+
+    import getup_bench.backends.warp as warp_backend
+
+    monkeypatch.setitem(sys.modules, "mujoco_warp", None)
+    try:
+        mod = importlib.reload(warp_backend)
+        with pytest.raises(ImportError, match=r"pip install 'getup-bench\[gpu\]'"):
+            mod.WarpBackend([builtin("bez1")], 1)
+    finally:
+        monkeypatch.undo()
+        importlib.reload(warp_backend)
