@@ -289,9 +289,12 @@ def test_run_eval_compare_and_resume(tiny_presets, tmp_path, capsys):
 
     # a trained but not yet evaluated seed is evaluated without retraining
     (root / "seed-1" / "eval.json").unlink()
+    (root / "seed-1" / "train.json").unlink()  # killed right after saving the policy
     policy_mtime = (root / "seed-1" / "policy.zip").stat().st_mtime_ns
     assert main([*argv, "--seeds", "1"]) == 0
     assert (root / "seed-1" / "policy.zip").stat().st_mtime_ns == policy_mtime
+    seed1 = load_result(root / "result.json")["seeds"][0]
+    assert seed1["env_steps"] >= 160 and seed1["wall_time_s"] is None  # training time was lost
 
     # other settings in the same folder are refused
     capsys.readouterr()

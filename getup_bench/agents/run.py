@@ -1,6 +1,6 @@
 """Benchmark runs: train an agent for several seeds, evaluate each seed, write one result JSON.
 
-Layout (every file written atomically)::
+Layout (results, policies, checkpoints and records are written atomically; logs are appended)::
 
     OUT/<task>/<agent>-<preset>/
         run.json              settings of the run (a restart with other settings is refused)
@@ -123,8 +123,16 @@ def train_seed(
     """The trained policy of one seed (reused when already saved) and its train.json record."""
     policy_file = sd / f"policy{agent.policy_class.suffix}"
     train_file = sd / "train.json"
-    if policy_file.exists() and train_file.exists():
-        return agent.policy_class.load(policy_file), json.loads(train_file.read_text())
+    if policy_file.exists():  # trained earlier, killed before its evaluation finished
+        policy = agent.policy_class.load(policy_file)
+        if train_file.exists():
+            return policy, json.loads(train_file.read_text())
+        record = {
+            "env_steps": policy.env_steps if policy.env_steps is not None else steps,
+            "train_wall_time_s": 0.0,
+        }
+        atomic_write_json(train_file, record)
+        return policy, record
     t0 = time.time()
     policy = agent.train(
         spec,
@@ -154,12 +162,13 @@ def evaluate_seed(policy: Policy, spec: TaskSpec, seed: int, train: dict, episod
     t0 = time.time()
     per_robot = evaluate_policy(policy, spec, episodes=episodes)
     eval_wall = time.time() - t0
+    train_wall = train["train_wall_time_s"]  # None when the training record was lost
     return {
         "seed": seed,
         "env_steps": int(train["env_steps"]),
-        "train_wall_time_s": float(train["train_wall_time_s"]),
+        "train_wall_time_s": train_wall,
         "eval_wall_time_s": eval_wall,
-        "wall_time_s": float(train["train_wall_time_s"]) + eval_wall,
+        "wall_time_s": None if train_wall is None else float(train_wall) + eval_wall,
         "per_robot": per_robot,
     }
 
@@ -240,7 +249,10 @@ def run(cfg: RunConfig, log=print) -> dict:
         if first_policy is None:
             first_policy = policy
         rates = ", ".join(f"{r} {v['success_rate']:.0%}" for r, v in ev["per_robot"].items())
-        log(f"seed {seed}: {rates} ({ev['env_steps']} steps, {ev['wall_time_s']:.0f} s)")
+        train_s = "?" if ev["train_wall_time_s"] is None else f"{ev['train_wall_time_s']:.0f}"
+        log(
+            f"seed {seed}: {rates} ({ev['env_steps']} steps, train {train_s} s, eval {ev['eval_wall_time_s']:.0f} s)"
+        )
         write_result(root / "result.json", _result(cfg, agent, preset, spec, settings, evals, root, started))
     result = _result(cfg, agent, preset, spec, settings, evals, root, started)
     write_result(root / "result.json", result)
