@@ -129,7 +129,7 @@ def train_seed(
             return policy, json.loads(train_file.read_text())
         record = {
             "env_steps": policy.env_steps if policy.env_steps is not None else steps,
-            "train_wall_time_s": 0.0,
+            "train_wall_time_s": None,
         }
         atomic_write_json(train_file, record)
         return policy, record
