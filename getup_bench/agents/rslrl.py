@@ -338,6 +338,8 @@ class PPOAgent(Agent):
         bar = ProgressBar(iterations * per_iter, f"ppo seed {seed}", progress, initial=done * per_iter)
         log_iteration = runner.logger.log
         completed = [done]
+        # GETUP_BENCH_TIME_LIMIT_S overrides the preset's wall-time budget (e.g. to fit a GPU lease).
+        time_limit = float(os.environ.get("GETUP_BENCH_TIME_LIMIT_S", 0)) or p.time_limit_s
 
         def log_and_advance(*args, **kwargs) -> None:
             log_iteration(*args, **kwargs)
@@ -345,7 +347,7 @@ class PPOAgent(Agent):
             env.finished.clear()
             bar.update(per_iter, ended)
             completed[0] += 1
-            if p.time_limit_s is not None and time.monotonic() - started > p.time_limit_s:
+            if time_limit is not None and time.monotonic() - started > time_limit:
                 raise _TimeUp
 
         runner.logger.log = log_and_advance
