@@ -268,6 +268,8 @@ class PPOAgent(Agent):
     def hyperparameters(self, preset: str | None, num_envs: int | None = None) -> dict[str, Any]:
         hp = super().hyperparameters(preset, num_envs)
         hp["runner_cfg"] = self.preset(preset).runner_cfg()
+        if float(os.environ.get("GETUP_BENCH_TIME_LIMIT_S", 0)):  # the override, as trained
+            hp["time_limit_s"] = float(os.environ["GETUP_BENCH_TIME_LIMIT_S"])
         return hp
 
     def train(
