@@ -176,3 +176,32 @@ def test_registry_tasks_build_valid_blocks():
         res = R.new_result(spec, agent="zero", banks={r: "0" * 16 for r in spec.eval_robots}, git_commit=None)
         R.add_seed(res, 0, {r: {"successes": 1, "episodes": 4} for r in spec.eval_robots})
         R.finalize(res)
+
+
+def test_git_commit_marks_a_dirty_tree(tmp_path, monkeypatch):
+    import subprocess
+
+    from getup_bench.results import core
+
+    calls = []
+
+    def fake_run(cmd, **kw):
+        calls.append(cmd)
+        out = "a" * 40 if "rev-parse" in cmd else " M getup_bench/x.py\n"
+        return subprocess.CompletedProcess(cmd, 0, stdout=out, stderr="")
+
+    monkeypatch.setattr(core.subprocess, "run", fake_run)
+    assert core.current_git_commit() == "a" * 40 + "-dirty"
+
+
+def test_atomic_writes_get_the_usual_file_mode(tmp_path):
+    import os
+
+    from getup_bench._io import atomic_write_text
+
+    mask = os.umask(0o022)
+    try:
+        path = atomic_write_text(tmp_path / "f.json", "{}")
+    finally:
+        os.umask(mask)
+    assert oct(path.stat().st_mode & 0o777) == oct(0o644)

@@ -197,20 +197,22 @@ def collect_versions() -> dict[str, str | None]:
 
 
 def current_git_commit() -> str | None:
-    """HEAD of the git checkout getup-bench runs from, or ``None`` (installed wheel, no git)."""
+    """HEAD of the git checkout getup-bench runs from (``-dirty`` when the package's files have
+    uncommitted changes), or ``None`` (installed wheel, no git)."""
+    here = Path(__file__).resolve().parent
+
+    def git(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(["git", *args], cwd=here, capture_output=True, text=True, timeout=5, check=False)
+
     try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            cwd=Path(__file__).resolve().parent,
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=False,
-        )
+        out = git("rev-parse", "HEAD")
+        sha = out.stdout.strip()
+        if out.returncode != 0 or len(sha) != 40:
+            return None
+        status = git("status", "--porcelain", "--untracked-files=no", "--", str(here.parent))
     except (OSError, subprocess.SubprocessError):
         return None
-    sha = out.stdout.strip()
-    return sha if out.returncode == 0 and len(sha) == 40 else None
+    return f"{sha}-dirty" if status.returncode == 0 and status.stdout.strip() else sha
 
 
 def bank_hashes(spec: TaskSpec, robots: list[str] | None = None) -> dict[str, str]:
