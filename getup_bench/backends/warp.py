@@ -39,6 +39,9 @@ except ImportError as _exc:  # pragma: no cover - exercised on installs without 
     _IMPORT_ERROR: ImportError | None = _exc
 else:
     _IMPORT_ERROR = None
+    if not os.environ.get("GETUP_BENCH_WARP_VERBOSE"):
+        wp.config.quiet = True  # no per-module load lines in training logs
+        wp.config.log_level = max(wp.config.log_level, wp.LOG_WARNING)
 
 ENV_NCONMAX = "GETUP_BENCH_NCONMAX"
 ENV_NJMAX = "GETUP_BENCH_NJMAX"
