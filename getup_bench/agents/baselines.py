@@ -103,7 +103,8 @@ class RandomPolicy(_JsonPolicy):
         return self.rng.uniform(-VMAX, VMAX, size=(len(obs), ACT_DIM)).astype(np.float32)
 
 
-def _dims(value_info) -> list[int | str]:
+def onnx_dims(value_info) -> list[int | str]:
+    """Shape of an ONNX graph input/output: ints, symbolic names, or "?" for unknown dims."""
     return [
         d.dim_value if d.HasField("dim_value") else (d.dim_param or "?")
         for d in value_info.type.tensor_type.shape.dim
@@ -134,7 +135,7 @@ class OnnxPolicy(Policy):
             raise AgentError(
                 f"{source}: the model must take one input (obs [N, {OBS_DIM}]), it takes {len(inputs)}"
             )
-        dims = _dims(inputs[0])
+        dims = onnx_dims(inputs[0])
         float_types = (onnx.TensorProto.FLOAT, onnx.TensorProto.DOUBLE)
         if len(dims) != 2 or dims[1] != OBS_DIM or inputs[0].type.tensor_type.elem_type not in float_types:
             raise AgentError(f"{source}: input {inputs[0].name!r} must be float [N, {OBS_DIM}], got {dims}")
@@ -146,8 +147,8 @@ class OnnxPolicy(Policy):
         outputs = list(graph.output)
         named = [o for o in outputs if o.name in self._ACTION_NAMES]
         out = named[0] if named else outputs[0] if outputs else None
-        if out is None or len(_dims(out)) != 2 or _dims(out)[1] != ACT_DIM:
-            got = {o.name: _dims(o) for o in outputs}
+        if out is None or len(onnx_dims(out)) != 2 or onnx_dims(out)[1] != ACT_DIM:
+            got = {o.name: onnx_dims(o) for o in outputs}
             raise AgentError(f"{source}: need an output of shape [N, {ACT_DIM}] (actions); outputs are {got}")
         self.output_name = out.name
         opts = ort.SessionOptions()

@@ -12,6 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
+from getup_bench.agents.base import AgentError
+from getup_bench.agents.baselines import OnnxPolicy, onnx_dims
+
 OBS_DIM = 27
 ACT_DIM = 5
 MAX_ONNX_BYTES = 50 * 1024 * 1024
@@ -34,13 +37,6 @@ def read_onnx_bytes(path: str | Path, max_bytes: int = MAX_ONNX_BYTES) -> bytes:
     if len(data) > max_bytes:
         raise PolicyError(f"ONNX policy {path} is larger than the limit of {max_bytes} bytes")
     return data
-
-
-def _dims(value_info) -> list[int | str | None]:
-    t = value_info.type.tensor_type
-    if not t.HasField("shape"):
-        return []
-    return [d.dim_value if d.HasField("dim_value") else (d.dim_param or None) for d in t.shape.dim]
 
 
 def check_onnx(data: bytes) -> None:
@@ -75,37 +71,24 @@ def check_onnx(data: bytes) -> None:
     for what, vi, dim in (("input", inputs[0], OBS_DIM), ("output", g.output[0], ACT_DIM)):
         if vi.type.tensor_type.elem_type != TensorProto.FLOAT:
             raise PolicyError(f"ONNX policy {what} {vi.name!r} must be float32")
-        dims = _dims(vi)
+        dims = onnx_dims(vi) if vi.type.tensor_type.HasField("shape") else []
         if len(dims) != 2 or dims[1] != dim or (isinstance(dims[0], int) and dims[0] not in (0, 1)):
-            shown = [d if d is not None else "?" for d in dims]
-            raise PolicyError(f"ONNX policy {what} {vi.name!r} has shape {shown}; expected [N, {dim}]")
+            raise PolicyError(f"ONNX policy {what} {vi.name!r} has shape {dims}; expected [N, {dim}]")
 
 
 def load_policy(data: bytes) -> Callable[[np.ndarray], np.ndarray]:
-    """A ``policy_fn(obs[N,27]) -> actions[N,5]`` running the checked model on onnxruntime (CPU)."""
-    import onnxruntime as ort
-
+    """A ``policy_fn(obs[N,27]) -> actions[N,5]`` running the checked model (onnxruntime, CPU)."""
     check_onnx(data)
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = 1
-    opts.inter_op_num_threads = 1
-    sess = ort.InferenceSession(data, sess_options=opts, providers=["CPUExecutionProvider"])
-    in_name = sess.get_inputs()[0].name
-    out_name = sess.get_outputs()[0].name
-    fixed_batch = sess.get_inputs()[0].shape[0] == 1
-
-    def policy_fn(obs: np.ndarray) -> np.ndarray:
-        x = np.ascontiguousarray(obs, dtype=np.float32).reshape(-1, OBS_DIM)
-        if fixed_batch:
-            return np.concatenate([sess.run([out_name], {in_name: x[i : i + 1]})[0] for i in range(len(x))])
-        return np.asarray(sess.run([out_name], {in_name: x})[0], dtype=np.float32)
-
-    probe = policy_fn(np.zeros((2, OBS_DIM), np.float32))
-    if probe.shape != (2, ACT_DIM) or not np.all(np.isfinite(probe)):
+    try:
+        policy = OnnxPolicy(data, source="submitted policy")
+        probe = policy(np.zeros((2, OBS_DIM), np.float32))
+    except AgentError as exc:
+        raise PolicyError(str(exc)) from None
+    if probe.shape != (2, ACT_DIM):
         raise PolicyError(
             f"ONNX policy maps a [2, {OBS_DIM}] batch to shape {probe.shape}; expected (2, {ACT_DIM})"
         )
-    return policy_fn
+    return policy
 
 
 def sha256(data: bytes) -> str:
