@@ -356,6 +356,19 @@ class CrossQAgent(SB3Agent):
     }
 
 
+# SAC and TQC share their budgets: the paper's 600k transitions, and a small CPU smoke budget.
+_OFF_POLICY_DEFAULT = {"steps": 600_000, "num_envs": 16, "net_arch": (256, 256), "learning_starts": 10_000}
+_OFF_POLICY_FAST = {
+    "steps": 60_000,
+    "num_envs": 8,
+    "net_arch": (256, 256),
+    "learning_rate": 1e-3,
+    "buffer_size": 200_000,
+    "learning_starts": 2_000,
+    "checkpoint_every": 20_000,
+}
+
+
 class SACAgent(SB3Agent):
     """Soft Actor-Critic (SB3)."""
 
@@ -364,16 +377,8 @@ class SACAgent(SB3Agent):
     policy_class = SACPolicy
     default_preset = "default"
     presets: ClassVar[dict[str, Any]] = {
-        "default": SACPreset(steps=600_000, num_envs=16, net_arch=(256, 256), learning_starts=10_000),
-        "fast": SACPreset(
-            steps=60_000,
-            num_envs=8,
-            net_arch=(256, 256),
-            learning_rate=1e-3,
-            buffer_size=200_000,
-            learning_starts=2_000,
-            checkpoint_every=20_000,
-        ),
+        "default": SACPreset(**_OFF_POLICY_DEFAULT),
+        "fast": SACPreset(**_OFF_POLICY_FAST),
     }
 
 
@@ -385,14 +390,6 @@ class TQCAgent(SB3Agent):
     policy_class = TQCPolicy
     default_preset = "default"
     presets: ClassVar[dict[str, Any]] = {
-        "default": TQCPreset(steps=600_000, num_envs=16, net_arch=(256, 256), learning_starts=10_000),
-        "fast": TQCPreset(
-            steps=60_000,
-            num_envs=8,
-            net_arch=(256, 256),
-            learning_rate=1e-3,
-            buffer_size=200_000,
-            learning_starts=2_000,
-            checkpoint_every=20_000,
-        ),
+        "default": TQCPreset(**_OFF_POLICY_DEFAULT),
+        "fast": TQCPreset(**_OFF_POLICY_FAST),
     }
