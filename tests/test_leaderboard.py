@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from getup_bench import results as R
+from getup_bench import tasks  # noqa: E402
 from getup_bench.cli import main
 from getup_bench.leaderboard import store
 from getup_bench.leaderboard.onnx_policy import PolicyError, check_onnx
@@ -18,7 +19,6 @@ from getup_bench.leaderboard.paper import import_paper, paper_results
 from getup_bench.leaderboard.submit import SubmissionError, submit
 from getup_bench.results import wiring
 
-tasks = pytest.importorskip("getup_bench.tasks")
 PAPER = Path(__file__).resolve().parents[2] / "shared" / "reference" / "paper-results.json"
 TASK = "GetUp-LOO-Wolfgang-v0"
 

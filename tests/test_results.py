@@ -168,7 +168,8 @@ def test_bank_hashes_go_through_wiring(monkeypatch):
 
 
 def test_registry_tasks_build_valid_blocks():
-    tasks = pytest.importorskip("getup_bench.tasks")
+    from getup_bench import tasks
+
     for tid in tasks.task_ids():
         spec = tasks.get_spec(tid)
         block = R.task_block(spec)
