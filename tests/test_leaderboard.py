@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from getup_bench import results as R
-from getup_bench import tasks  # noqa: E402
+from getup_bench import tasks
 from getup_bench.cli import main
 from getup_bench.leaderboard import store
 from getup_bench.leaderboard.onnx_policy import PolicyError, check_onnx
