@@ -10,7 +10,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from array_api_compat import array_namespace
+import array_api_compat.numpy as _numpy_namespace
+import numpy as np
+from array_api_compat import array_namespace as _array_namespace
 
 from getup_bench.robots.robot import BLOCK_SLICES
 
@@ -39,6 +41,11 @@ class SemanticsV0:
         """1-based substeps at which the backend records the sensor block (delayed, lagged, final)."""
         s = self.substeps
         return (s - self.delay_substeps, s - self.qdot_lag_substeps, s)
+
+
+def array_namespace(x):
+    """The array namespace of ``x``; numpy arrays take a fast path (this runs ~15 times a step)."""
+    return _numpy_namespace if type(x) is np.ndarray else _array_namespace(x)
 
 
 V0 = SemanticsV0()
