@@ -66,11 +66,13 @@ class MujocoCPUBackend(Backend):
         slot_models = self._slot_models[r]
         return self._models[r] if slot_models is None else [slot_models[i] for i in ids]
 
-    def _groups(self):
+    def _groups(self, ids: np.ndarray | None = None):
+        """(robot, slot ids) for each robot running any of ``ids`` (default: all slots)."""
+        ids = np.arange(self.num_envs) if ids is None else ids
         for r in range(len(self.robots)):
-            ids = np.flatnonzero(self._env_robot == r)
-            if ids.size:
-                yield r, ids
+            sel = ids[self._env_robot[ids] == r]
+            if sel.size:
+                yield r, sel
 
     def _run(self, r: int, ids: np.ndarray, control: np.ndarray):
         """Roll out slots ``ids`` of robot ``r`` with control (k, nstep, nu); returns state, sensors."""
@@ -120,11 +122,7 @@ class MujocoCPUBackend(Backend):
                 getattr(models[i], name)[:] = values[j]
 
     def advance(self, env_ids, nsteps: int) -> None:
-        ids = np.asarray(env_ids, dtype=np.int64)
-        for r in range(len(self.robots)):
-            sel = ids[self._env_robot[ids] == r]
-            if not sel.size:
-                continue
+        for r, sel in self._groups(np.asarray(env_ids, dtype=np.int64)):
             control = np.repeat(self._ctrl[r][sel][:, None, :], nsteps, axis=1)
             state, sensors = self._run(r, sel, control)
             self._state[r][sel] = state[:, -1]

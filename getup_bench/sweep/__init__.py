@@ -44,7 +44,6 @@ __all__ = [
     "grid",
     "is_finished",
     "load_config",
-    "merge_groups",
     "merge_group",
     "merge_groups",
     "parse_seeds",

@@ -118,7 +118,6 @@ class GetUpCore:
         self.steps = xp.zeros(n, dtype=xp.int64, device=dev) if _is_torch(xp) else np.zeros(n, np.int64)
         self.stand = self.steps > 0
         self.stand_step = self.steps * 0
-        self.episode_index = self.steps * 0  # per-slot count of finished episodes
 
     # --- resets -----------------------------------------------------------------------------
     def robot_of(self, ids):
