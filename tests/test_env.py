@@ -147,6 +147,22 @@ def test_bank_states_are_fallen_not_standing():
     assert (np.abs(sem.trunk_pitch(now.trunk_quat)) <= sem.V0.terminate_pitch).all()
 
 
+def test_training_banks_follow_upstream_and_keep_near_standing_starts():
+    robot = robot_lib.builtin("sigmaban")
+    bank = generate_bank(robot, 96, seed=3, split="train", generator="fall-train-v1")
+    assert bank.generator == "fall-train-v1"
+    _, core = make_core(_specialist("sigmaban"), 96, robots=[robot], banks=[bank], randomize=False)
+    core.reset(np.arange(96), robots=np.zeros(96, dtype=int), bank_index=np.arange(96))
+    now = sem.Readings.parse(core.backend.read())
+    standing = sem.in_stand_band(sem.head_height(now.head_z, now.feet_z), robot.nominal_head_height)
+    assert 0.02 <= standing.mean() <= 0.25  # upstream: reset_final_p = 0.1 plus lucky drops
+    assert (np.abs(sem.trunk_pitch(now.trunk_quat)) <= sem.V0.terminate_pitch).all()
+    # The evaluation generator's stream is untouched by the training branch.
+    assert generate_bank(robot, 8, seed=3).hash == generate_bank(robot, 8, seed=3, generator="fall-v1").hash
+    with pytest.raises(ValueError, match="unknown bank generator"):
+        generate_bank(robot, 8, seed=3, generator="fall-v9")
+
+
 def test_multi_robot_training_env_draws_only_training_robots():
     env = GetUpVectorEnv("GetUp-LOO-Nugus-v0", num_envs=16, **TINY)
     _, info = env.reset(seed=0)

@@ -94,13 +94,13 @@ def _jobs(args: argparse.Namespace) -> list[tuple[Any, str, Callable[[], Any]]]:
             raise CliError("--assets applies to a TASK; name the robot as uhg:<robot> instead")
         robot, b = load_robot(args.robot), BankSpec()
         for split in SPLITS[args.split]:
-            seed, size = (
-                (b.train_seed, args.train_size or b.train_size)
+            seed, size, generator = (
+                (b.train_seed, args.train_size or b.train_size, b.train_generator)
                 if split == "train"
-                else (b.eval_seed, b.eval_size)
+                else (b.eval_seed, b.eval_size, b.eval_generator)
             )
             jobs.append(
-                (robot, split, functools.partial(load_or_build, robot, split, seed, size, b.generator, True))
+                (robot, split, functools.partial(load_or_build, robot, split, seed, size, generator, True))
             )
         return jobs
     spec = _spec(args.task, args.assets)

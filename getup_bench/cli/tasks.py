@@ -110,9 +110,10 @@ def describe(spec: TaskSpec) -> str:
     train_size = default_train_bank_size(spec)
     per = " per morphology" if spec.procedural is not None else " per robot"
     lines += [
-        f"  banks          generator {b.generator}",
-        f"    train        {train_size} states{per}, seed {b.train_seed}",
-        f"    eval         {b.eval_size} states per robot, seed {b.eval_seed} (fixed; unrandomized)",
+        "  banks",
+        f"    train        {train_size} states{per}, seed {b.train_seed}, generator {b.train_generator}",
+        f"    eval         {b.eval_size} states per robot, seed {b.eval_seed}, generator {b.eval_generator}"
+        " (fixed; unrandomized)",
     ]
     return "\n".join(line for line in lines if line)
 

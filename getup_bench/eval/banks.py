@@ -1,13 +1,20 @@
 """Fallen-state banks: generated with the upstream procedure, cached, and hashed.
 
-Generator ``fall-v1`` (uhg-spec §7, ``randomize_fall``): the five pitch targets are drawn
-U[-pi, pi] and clipped to the ctrl range (left and right alike; other actuators hold the reset
-targets); the robot, at its nominal joint pose, is placed with the trunk site at 0.4 m and trunk
-pitch U[-90, 90] deg, zero velocity, and simulated for 2 s. Settled states whose head is already
-within the success band, that would terminate at once (trunk pitch beyond 135 deg), or that went
-unstable are rejected. The bank stores qpos and the full
-ctrl vector. Every candidate is rolled out independently, so a bank is bit-identical when rebuilt
-from the same model, generator, seed and size.
+Generator ``fall-v1`` (evaluation banks; uhg-spec §7, ``randomize_fall``): the five pitch targets
+are drawn U[-pi, pi] and clipped to the ctrl range (left and right alike; other actuators hold the
+reset targets); the robot, at its nominal joint pose, is placed with the trunk site at 0.4 m and
+trunk pitch U[-90, 90] deg, zero velocity, and simulated for 2 s. Settled states whose head is
+already within the success band, that would terminate at once (trunk pitch beyond 135 deg), or
+that went unstable are rejected, so every evaluation episode needs a real get-up.
+
+Generator ``fall-train-v1`` (training banks) is upstream's training distribution: the same drops,
+plus upstream's ``reset_final_p = 0.1`` branch (a tenth of the candidates get the nominal pitch
+targets with a crouch offset o ~ U[-0.1, 0.1] rad, hip -o, knee +2o, ankle -o, and start upright
+at the nominal pose just above the floor), and states already in the success band are kept.
+Only unstable and immediately-terminating states are rejected.
+
+The bank stores qpos and the full ctrl vector. Every candidate is rolled out independently, so a
+bank is bit-identical when rebuilt from the same model, generator, seed and size.
 """
 
 from __future__ import annotations
@@ -26,8 +33,12 @@ from getup_bench._io import atomic_write_bytes, cache_dir
 from getup_bench.robots.robot import Robot
 from getup_bench.tasks import semantics as sem
 
-GENERATORS = ("fall-v1",)
+GENERATORS = ("fall-v1", "fall-train-v1")
+EVAL_GENERATOR, TRAIN_GENERATOR = GENERATORS
 DROP_HEIGHT = 0.4
+STANDING_P = 0.1  # upstream reset_final_p: share of near-standing candidates (fall-train-v1)
+CROUCH_RAD = 0.1  # upstream crouch offset bound of the near-standing branch
+STANDING_CLEARANCE = 0.01  # m above the floor for the near-standing branch's upright start
 SETTLE_STEPS = 1000  # 2 s
 _CHUNK_STEPS = 100
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -92,12 +103,25 @@ def _trunk_offset(robot: Robot) -> np.ndarray:
     return d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "trunk")].copy()
 
 
-def _candidates(robot: Robot, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Initial (full physics state, ctrl) of ``n`` drop candidates."""
+def _candidates(
+    robot: Robot, rng: np.random.Generator, n: int, standing_p: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Initial (full physics state, ctrl) of ``n`` drop candidates.
+
+    With probability ``standing_p`` a candidate is upstream's near-standing start instead: nominal
+    pitch targets plus a crouch offset, upright at the nominal pose just above the floor.
+    """
     m = robot.model
     lo, hi = robot.pitch_ctrlrange[:, 0], robot.pitch_ctrlrange[:, 1]
     targets = np.clip(rng.uniform(-np.pi, np.pi, size=(n, 5)), lo, hi)
     pitch = rng.uniform(-np.pi / 2, np.pi / 2, size=n)
+    upright = np.zeros(n, dtype=bool)
+    if standing_p > 0:
+        upright = rng.uniform(size=n) < standing_p
+        o = rng.uniform(-CROUCH_RAD, CROUCH_RAD, size=n)
+        crouch = np.stack([0 * o, 0 * o, -o, 2 * o, -o], axis=1)  # [elbow, shoulder, hip, knee, ankle]
+        nominal = robot.hold_ctrl()[robot.pitch_actuators[0]]
+        targets[upright] = np.clip(nominal + crouch, lo, hi)[upright]
     ctrl = np.tile(robot.hold_ctrl(), (n, 1))
     ctrl[:, robot.pitch_actuators[0]] = targets
     ctrl[:, robot.pitch_actuators[1]] = targets
@@ -108,6 +132,9 @@ def _candidates(robot: Robot, rng: np.random.Generator, n: int) -> tuple[np.ndar
     c, s = np.cos(pitch), np.sin(pitch)
     rotated = np.stack([c * o[0] + s * o[2], np.full(n, o[1]), -s * o[0] + c * o[2]], axis=1)
     qpos[:, :3] = np.array([0.0, 0.0, DROP_HEIGHT]) - rotated
+    standing = robot.nominal_qpos.copy()
+    standing[2] += STANDING_CLEARANCE - _lowest_point(robot)
+    qpos[upright] = standing
     data = mujoco.MjData(m)
     mujoco.mj_resetData(m, data)
     base = np.empty(mujoco.mj_stateSize(m, _FULL))
@@ -115,6 +142,24 @@ def _candidates(robot: Robot, rng: np.random.Generator, n: int) -> tuple[np.ndar
     state = np.tile(base, (n, 1))
     state[:, 1 : 1 + m.nq] = qpos
     return state, ctrl
+
+
+def _lowest_point(robot: Robot) -> float:
+    """Height above the floor of the lowest collision geom point at the nominal pose (AABB)."""
+    m = robot.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = robot.nominal_qpos
+    mujoco.mj_kinematics(m, d)
+    robot_geoms = [
+        g for g in range(m.ngeom) if g != robot.floor_geom and m.geom_contype[g] | m.geom_conaffinity[g]
+    ]
+    low = np.inf
+    for g in robot_geoms:  # offline, once per bank
+        half = m.geom_aabb[g, 3:]
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+        world = d.geom_xpos[g] + (d.geom_xmat[g].reshape(3, 3) @ (corners + m.geom_aabb[g, :3]).T).T
+        low = min(low, float(world[:, 2].min()))
+    return low
 
 
 def _settle(robot: Robot, state: np.ndarray, ctrl: np.ndarray, threads: int):
@@ -138,7 +183,7 @@ def generate_bank(
     size: int,
     seed: int,
     split: str = "train",
-    generator: str = "fall-v1",
+    generator: str = EVAL_GENERATOR,
     threads: int | None = None,
     progress: bool = False,
 ) -> Bank:
@@ -147,6 +192,7 @@ def generate_bank(
         raise BankError(f"unknown bank generator {generator!r}; known: {', '.join(GENERATORS)}")
     threads = threads or int(os.environ.get("GETUP_BENCH_THREADS", 0)) or os.cpu_count() or 1
     rng = _rng(robot, seed)
+    training = generator == TRAIN_GENERATOR
     kept_q, kept_c, have = [], [], 0
     bar = None
     if progress:
@@ -155,12 +201,13 @@ def generate_bank(
         bar = tqdm(total=size, desc=f"bank {robot.name}/{split}", unit="state")
     batch = max(64, min(512, size))
     while have < size:
-        state, ctrl = _candidates(robot, rng, batch)
+        state, ctrl = _candidates(robot, rng, batch, STANDING_P if training else 0.0)
         final, block, stable = _settle(robot, state, ctrl, threads)
         r = sem.Readings.parse(block)
         standing = sem.in_stand_band(sem.head_height(r.head_z, r.feet_z), robot.nominal_head_height)
         inverted = np.abs(sem.trunk_pitch(r.trunk_quat)) > sem.V0.terminate_pitch  # would end at once
-        keep = np.flatnonzero(stable & ~standing & ~inverted)[: size - have]
+        wanted = stable & ~inverted if training else stable & ~standing & ~inverted
+        keep = np.flatnonzero(wanted)[: size - have]
         kept_q.append(final[keep, 1 : 1 + robot.nq])
         kept_c.append(ctrl[keep])
         have += keep.size
@@ -173,12 +220,12 @@ def generate_bank(
     )
 
 
-def bank_path(robot: Robot, split: str, seed: int, size: int, generator: str = "fall-v1"):
+def bank_path(robot: Robot, split: str, seed: int, size: int, generator: str = EVAL_GENERATOR):
     return cache_dir("banks") / f"{robot.name}-{robot.model_hash}-{generator}-{split}-s{seed}-n{size}.npz"
 
 
 def load_or_build(
-    robot: Robot, split: str, seed: int, size: int, generator: str = "fall-v1", progress: bool = False
+    robot: Robot, split: str, seed: int, size: int, generator: str = EVAL_GENERATOR, progress: bool = False
 ) -> Bank:
     """The cached bank, built (and written atomically) when absent."""
     path = bank_path(robot, split, seed, size, generator)

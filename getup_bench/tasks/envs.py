@@ -74,8 +74,8 @@ def task_banks(
     b = spec.banks
     if split == "train":
         size = train_size or default_train_bank_size(spec)
-        return [load_or_build(r, "train", b.train_seed, size, b.generator, progress) for r in robots]
-    return [load_or_build(r, "eval", b.eval_seed, b.eval_size, b.generator, progress) for r in robots]
+        return [load_or_build(r, "train", b.train_seed, size, b.train_generator, progress) for r in robots]
+    return [load_or_build(r, "eval", b.eval_seed, b.eval_size, b.eval_generator, progress) for r in robots]
 
 
 def _randomization(spec: TaskSpec, split: str, randomize: bool | None) -> DomainRandomization:

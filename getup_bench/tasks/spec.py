@@ -30,9 +30,14 @@ NO_RANDOMIZATION = DomainRandomization(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 @dataclass(frozen=True)
 class BankSpec:
-    """Fallen-state banks: training and evaluation come from disjoint seed ranges."""
+    """Fallen-state banks: training and evaluation come from disjoint seed ranges.
 
-    generator: str = "fall-v1"
+    Evaluation banks hold only states that need a get-up; training banks follow upstream's
+    distribution, near-standing starts included (see ``getup_bench.eval.banks``).
+    """
+
+    train_generator: str = "fall-train-v1"
+    eval_generator: str = "fall-v1"
     train_size: int = 1024
     train_seed: int = 0
     eval_size: int = 100
