@@ -84,6 +84,10 @@ def test_unknown_agent_and_preset_suggest_close_names():
         (["--agent", "zero", "--task", TASK, "--seeds", "0-x"], "bad --seeds"),
         (["--agent", "onnx", "--task", TASK], "getup-bench eval"),
         (["--agent", "crossq", "--task", TASK, "--backend", "warp"], "runs on backend"),
+        (["--agent", "ppo", "--task", TASK, "--set", "gama=0.9"], "Did you mean: gamma"),
+        (["--agent", "ppo", "--task", TASK, "--set", "gamma=high"], "expected a float"),
+        (["--agent", "ppo", "--task", TASK, "--set", "gamma"], "KEY=VALUE"),
+        (["--agent", "zero", "--task", TASK, "--set", "gamma=0.9"], "zero has no hyperparameter 'gamma'"),
     ],
 )
 def test_run_cli_errors(argv, message, tmp_path, capsys):
@@ -331,18 +335,41 @@ def test_ppo_run_and_resume_from_rslrl_checkpoint(tiny_presets, tmp_path):
     ]
 
 
-def test_ppo_time_limit_stops_after_an_iteration(tiny_presets, tmp_path, monkeypatch):
-    import dataclasses
-
-    from getup_bench.agents import rslrl
-
-    tiny = rslrl.PPOAgent.presets["tiny"]
-    monkeypatch.setitem(rslrl.PPOAgent.presets, "capped", dataclasses.replace(tiny, time_limit_s=0.0))
-    policy = get_agent("ppo").train(
-        SPEC, 10_000, 0, tmp_path, preset="capped", progress=False, train_bank_size=32
+def test_ppo_time_limit_stops_after_an_iteration(tiny_presets, tmp_path):
+    cfg = RunConfig(
+        agent="ppo",
+        task=TASK,
+        preset="tiny",
+        steps=10_000,
+        out=tmp_path,
+        progress=False,
+        eval_episodes=2,
+        train_bank_size=32,
+        overrides=("time_limit_s=0", "gamma=0.995"),  # --set: stop after the first iteration
     )
-    assert policy.env_steps == 4 * 16  # one iteration of 4 envs x 16 steps
-    assert [p.name for p in tmp_path.glob("model_*.pt")] == ["model_0.pt"]
+    res = run(cfg, log=lambda _: None)
+    label = res["agent"]["preset"]
+    assert label.startswith("tiny+") and len(label) == len("tiny+") + 8
+    assert res["agent"]["hyperparameters"]["gamma"] == 0.995
+    assert res["extra"]["overrides"] == {"time_limit_s": 0, "gamma": 0.995}
+    seed_dir = tmp_path / TASK / f"ppo-{label}" / "seed-0"
+    assert res["seeds"][0]["env_steps"] == 4 * 16  # one iteration of 4 envs x 16 steps
+    assert [p.name for p in seed_dir.glob("model_*.pt")] == ["model_0.pt"]
+    assert get_agent("ppo").preset("tiny").gamma == 0.99  # other agents keep the preset
+
+
+def test_set_overrides_are_typed_like_the_preset():
+    agent = get_agent("ppo")
+    agent.set_overrides(["hidden_dims=64,32", "entropy_coef=1", "obs_normalization=False", "schedule=fixed"])
+    p = agent.preset("gpu")
+    assert p.hidden_dims == (64, 32) and p.entropy_coef == 1.0 and isinstance(p.entropy_coef, float)
+    assert p.obs_normalization is False and p.schedule == "fixed" and p.num_envs == 4096
+    assert (
+        agent.preset_label("gpu") != agent.preset_label("fast")
+        and get_agent("ppo").preset_label(None) == "fast"
+    )
+    with pytest.raises(AgentError, match="expected a int"):
+        agent.set_overrides(["num_envs=1.5"])
 
 
 @pytest.mark.slow

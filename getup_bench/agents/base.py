@@ -8,15 +8,17 @@ Agents are registered by name in :data:`AGENTS`; :func:`get_agent` looks one up.
 from __future__ import annotations
 
 import abc
+import ast
 import collections
 import dataclasses
 import difflib
+import hashlib
 import importlib
 import io
 import math
 import os
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -32,6 +34,27 @@ OBS_DIM, ACT_DIM = sem.OBS_DIM, sem.ACT_DIM
 
 class AgentError(ValueError):
     """Unknown agent or preset, or options an agent cannot use."""
+
+
+def _typed_like(current: Any, text: str, key: str) -> Any:
+    """``text`` as a Python literal of ``current``'s type (tuples from lists/scalars, int -> float)."""
+    try:
+        value = ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        value = text  # a bare word: a string
+    if isinstance(current, bool) or current is None:
+        ok = current is None or isinstance(value, bool)
+    elif isinstance(current, tuple):
+        value = tuple(value) if isinstance(value, list | tuple) else (value,)
+        ok = True
+    elif isinstance(current, float):
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+        value = float(value) if ok else value
+    else:
+        ok = isinstance(value, type(current)) and not isinstance(value, bool)
+    if not ok:
+        raise AgentError(f"--set {key}={text}: expected a {type(current).__name__} (now {current!r})")
+    return value
 
 
 class Policy(abc.ABC):
@@ -68,6 +91,9 @@ class Agent(abc.ABC):
     trainable: ClassVar[bool] = True
     backends: ClassVar[tuple[str, ...]] = ("mujoco",)
 
+    #: ``--set KEY=VALUE`` changes applied to every preset this agent returns (see set_overrides)
+    overrides: dict[str, Any] = {}  # noqa: RUF012 - replaced, never mutated, by set_overrides
+
     def preset(self, name: str | None) -> Any:
         name = name or self.default_preset
         if name not in self.presets:
@@ -76,7 +102,42 @@ class Agent(abc.ABC):
             raise AgentError(
                 f"unknown preset {name!r} for agent {self.name!r}.{hint} Presets: {', '.join(self.presets)}"
             )
-        return self.presets[name]
+        p = self.presets[name]
+        return (
+            dataclasses.replace(p, **self.overrides) if self.overrides and dataclasses.is_dataclass(p) else p
+        )
+
+    def set_overrides(self, pairs: Sequence[str]) -> dict[str, Any]:
+        """Apply ``KEY=VALUE`` hyperparameter changes (values parsed as Python literals, typed
+        like the preset's field) to every preset; returns the parsed changes."""
+        base = self.presets[self.default_preset]
+        if pairs and not dataclasses.is_dataclass(base):
+            raise AgentError(f"agent {self.name!r} has no hyperparameters to --set")
+        fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)} if pairs else {}
+        parsed: dict[str, Any] = {}
+        for pair in pairs:
+            key, sep, text = pair.partition("=")
+            key = key.strip().replace("-", "_")
+            if not sep or not key:
+                raise AgentError(f"--set {pair!r}: write KEY=VALUE, e.g. --set gamma=0.995")
+            if key not in fields:
+                close = difflib.get_close_matches(key, fields, n=3, cutoff=0.5)
+                hint = f" Did you mean: {', '.join(close)}?" if close else ""
+                raise AgentError(
+                    f"--set {key}: {self.name} has no hyperparameter {key!r}.{hint} "
+                    f"Known: {', '.join(sorted(fields))}"
+                )
+            parsed[key] = _typed_like(fields[key], text.strip(), key)
+        self.overrides = parsed
+        return parsed
+
+    def preset_label(self, name: str | None) -> str:
+        """The preset's name, tagged with a short hash of the overrides when there are any."""
+        name = name or self.default_preset
+        if not self.overrides:
+            return name
+        text = ",".join(f"{k}={self.overrides[k]!r}" for k in sorted(self.overrides))
+        return f"{name}+{hashlib.sha256(text.encode()).hexdigest()[:8]}"
 
     def hyperparameters(self, preset: str | None, num_envs: int | None = None) -> dict[str, Any]:
         """The preset as a plain dict (what a result records), with ``num_envs`` overridden."""

@@ -70,6 +70,7 @@ class RunConfig:
     progress: bool = True
     eval_episodes: int | None = None
     train_bank_size: int | None = None
+    overrides: tuple[str, ...] = ()  # "KEY=VALUE" hyperparameter changes (--set)
     notes: tuple[str, ...] = field(default=(), compare=False)
 
 
@@ -88,7 +89,7 @@ def _versions() -> dict[str, str]:
 def _settings(cfg: RunConfig, agent: Agent, preset: str, spec: TaskSpec, steps: int, backend: str) -> dict:
     return {
         "agent": agent.name,
-        "preset": preset,
+        "preset": agent.preset_label(preset),
         "task": spec.id,
         "spec_hash": spec.hash,
         "steps": steps,
@@ -218,6 +219,7 @@ def run(cfg: RunConfig, log=print) -> dict:
     agent = get_agent(cfg.agent)
     preset = cfg.preset or agent.default_preset
     agent.preset(preset)  # unknown preset -> AgentError
+    agent.set_overrides(cfg.overrides)
     if not agent.trainable and agent.name == "onnx":
         raise AgentError("the onnx agent does not train; use `getup-bench eval --policy FILE.onnx --task ID`")
     spec = get_spec(cfg.task)
@@ -227,7 +229,7 @@ def run(cfg: RunConfig, log=print) -> dict:
         raise RunError(f"--steps must be >= 0, got {steps}")
     if not cfg.seeds:
         raise RunError("no seeds to run")
-    root = run_dir(cfg.out, spec.id, agent.name, preset)
+    root = run_dir(cfg.out, spec.id, agent.name, agent.preset_label(preset))
     root.mkdir(parents=True, exist_ok=True)
     settings = _settings(cfg, agent, preset, spec, steps, backend)
     _check_settings(root, settings)
@@ -278,8 +280,19 @@ def _result(cfg, agent, preset, spec, settings, evals, root, started) -> dict:
     }
     if cfg.train_bank_size:
         extra["train_bank_size"] = cfg.train_bank_size
+    if agent.overrides:
+        extra["overrides"] = dict(agent.overrides)
     return build_result(
-        spec, agent, preset, hp, settings["backend"], settings["device"], evals, root, extra, cfg.notes
+        spec,
+        agent,
+        agent.preset_label(preset),
+        hp,
+        settings["backend"],
+        settings["device"],
+        evals,
+        root,
+        extra,
+        cfg.notes,
     )
 
 

@@ -41,6 +41,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             eval_episodes=args.eval_episodes,
             train_bank_size=args.train_bank_size,
+            overrides=tuple(args.set),
         )
         result = run(cfg, log=log)
     except (AgentError, RunError, UnknownTaskError, ResultError) as exc:
@@ -76,6 +77,14 @@ def register(sub) -> None:
     p.add_argument("--out", default="runs", help="output folder (default: runs)")
     p.add_argument("--video", help="also render a few evaluation episodes of the first seed to this mp4")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="change one hyperparameter of the preset (repeatable), e.g. --set gamma=0.995; "
+        "the run folder and result are labelled PRESET+<hash>",
+    )
     # quick tests only: fewer evaluation episodes / a smaller training bank than the task defines
     p.add_argument("--eval-episodes", type=_positive, help=argparse.SUPPRESS)
     p.add_argument("--train-bank-size", type=_positive, help=argparse.SUPPRESS)
