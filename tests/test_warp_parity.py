@@ -164,15 +164,73 @@ def test_reset_subset_and_bound_slots():
         be.set_state(np.array([2]), 0, q[None], r.hold_ctrl()[None])
 
 
-def test_overflow_is_an_error():
+def _overflow_backend(states: list[int], device: str = "cpu", **sizes):
+    """bez1, one world per entry of ``states`` (indices into an 8-state bank)."""
+    r = builtin("bez1")
+    bank = generate_bank(r, 8, 0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        be = make_backend("warp", [builtin("bez1")], 2, device="cpu", nconmax=1, njmax=4)
-    r = be.robots[0]
-    bank = generate_bank(r, 2, 0)
-    be.set_state(np.arange(2), 0, bank.qpos, bank.ctrl)
-    with pytest.raises(RuntimeError, match="njmax=|nconmax="):
-        be.advance(np.arange(2), 1)
+        be = make_backend("warp", [r], len(states), device=device, **sizes)
+    be.set_state(np.arange(len(states)), 0, bank.qpos[states], bank.ctrl[states])
+    return be, bank.ctrl[states][:, r.pitch_actuators[0]]
+
+
+def test_overflow_fails_the_stepped_worlds_and_is_an_error():
+    """Too few contacts: an advance raises; a step fails every world (ok False) and raises."""
+    be, c = _overflow_backend([0, 1, 2, 3], nconmax=1)
+    ids = np.arange(4)
+    with pytest.raises(
+        RuntimeError, match=r"(?s)in advance\(\) after step 0,.*nconmax=1 .*GETUP_BENCH_NCONMAX"
+    ):
+        be.advance(ids, 1)
+    with pytest.raises(RuntimeError, match=r"(?s)in step 1, results.*contact buffer overflow.*nconmax=1 "):
+        be.step(c, c, 2, (1, 2))
+    assert not be._ok_t.any()  # the step itself marked its worlds failed (CPU raises before returning)
+
+
+def test_overflow_marks_only_its_worlds_and_the_lagged_check_reports_it():
+    """Worlds 1 and 3 need 58 constraint rows > njmax=54; the CUDA path's one-call-late check."""
+    be, c = _overflow_backend([1, 6, 3, 6], njmax=54)
+    ids = np.arange(4)
+    be._lagged = True  # what CUDA does (pinned copy + event there, a host copy here)
+    be.advance(np.array([0, 2]), 1)  # 1 and 3 overflow too, but are restored: not an error
+    blocks, ok = be.step(c, c, 2, (1, 2))  # checks the advance (clean); its own overflow is pending
+    assert ok.tolist() == [True, False, True, False]
+    assert torch.isfinite(blocks).all()
+    with pytest.raises(
+        RuntimeError, match=r"(?s)in step 1 \(detected in advance\(\) after step 1\).*njmax=54 "
+    ):
+        be.advance(ids, 1)
+    with pytest.raises(RuntimeError, match=r"advance\(\) after step 1 \(detected in check_overflow\(\)\)"):
+        be.close()
+    be.check_overflow()  # nothing left pending
+    m = be.robots[0].model
+    with pytest.raises(ValueError, match="owns slots"):  # host-side ids (a CPU tensor) are checked
+        be.set_state(torch.tensor([4]), 0, np.zeros((1, m.nq)), np.zeros((1, m.nu)))
+
+
+@pytest.mark.gpu
+def test_overflow_lagged_check_cuda():
+    """CUDA: ok False in the overflowing step, the error one call later (graph replay included)."""
+    if not torch.cuda.is_available():
+        pytest.skip("no CUDA device")
+    be, c = _overflow_backend([1, 6, 3, 6], device="cuda", njmax=54)
+    assert be._lagged
+    be.advance(np.array([0, 2]), 1)
+    _, ok = be.step(c, c, 2, (1, 2))  # first call of this graph: eager run, then capture
+    assert ok.tolist() == [True, False, True, False]
+    with pytest.raises(RuntimeError, match=r"(?s)in step 1 \(detected in step 2\).*njmax=54 "):
+        be.step(c, c, 2, (1, 2))  # replay
+    torch.cuda.synchronize()
+    assert be._ok_t.tolist() == [1, 0, 1, 0]
+    with pytest.raises(RuntimeError, match=r"in step 2 \(detected in check_overflow\(\)\)"):
+        be.close()
+    be, c = _overflow_backend([1, 3], device="cuda")  # measured buffers: no overflow, no error
+    for _ in range(3):
+        be.step(c, c, 2, (1, 2))
+        be.advance(np.array([1]), 1)
+    be.close()
+    assert not be._pending
 
 
 @pytest.mark.gpu

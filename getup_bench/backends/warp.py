@@ -14,6 +14,19 @@ target on the last substep, left and right pitch actuators get the same ctrl, th
 ``mj_step`` computes it), and the solver warm start is cleared at the start of every call (as
 ``mujoco.rollout`` does). Physics runs in float32; blocks come back as float64 tensors (the CPU
 backend's dtype, so the task layer computes in one dtype on both).
+
+Buffer overflows (contacts > ``nconmax``, constraint rows > ``njmax``, ...) make a step's results
+wrong. Inside the graph, every world whose ``d.overflow`` bits are set in a :meth:`~WarpBackend.step`
+gets ``ok = False`` in that very step (the task layer terminates it and zeroes its obs and reward),
+and the bits are OR-ed into a small per-robot flags array. Raising the error needs those flags on
+the host, which would block the CPU until the whole graph has run; so on CUDA the check is
+*lagged by one call*: each ``step``/``advance`` copies its flags asynchronously to pinned host
+memory, and the next ``step``/``advance`` checks them after launching its own graph (the GPU stays
+busy while the CPU waits). The ``RuntimeError`` therefore comes one call late -- after the
+following call's physics has already run -- and says in which call the overflow happened.
+:meth:`~WarpBackend.check_overflow` (also run by :meth:`~WarpBackend.close`) checks everything
+still pending. ``advance`` has no ``ok`` output: its overflows are reported only by the error. On
+Warp's CPU device the check runs at once, inside the call that overflowed.
 """
 
 from __future__ import annotations
@@ -45,6 +58,7 @@ else:
 
 ENV_NCONMAX = "GETUP_BENCH_NCONMAX"
 ENV_NJMAX = "GETUP_BENCH_NJMAX"
+ENV_CHECK_IDS = "GETUP_BENCH_WARP_CHECK_IDS"  # bounds-check slot ids given as CUDA tensors (a sync)
 BUFFER_MARGIN = 2.0  # contact/constraint buffers = measured peak x margin
 
 if _IMPORT_ERROR is None:
@@ -107,11 +121,35 @@ if _IMPORT_ERROR is None:
         ok[offset + w] = good
 
     @wp.kernel
-    def _overflow_kernel(overflow: wp.array(dtype=int), mask: int, r: int, flags: wp.array(dtype=int)):
+    def _overflow_kernel(
+        overflow: wp.array(dtype=int),
+        nefc: wp.array(dtype=int),
+        ncollision: wp.array(dtype=int),
+        nacon: wp.array(dtype=int),
+        bitmask: int,
+        r: int,
+        offset: int,
+        is_step: int,
+        sel: wp.array(dtype=wp.int32),
+        flags: wp.array2d(dtype=int),
+        ok: wp.array(dtype=wp.int32),
+    ):
+        # OR the overflow bits into flags[r]; in a step, also fail the world (ok = 0, launched
+        # after _finite_kernel). flags[r] = (bits, peak nefc of an overflowing world, candidate
+        # pairs, contacts): the error is worded from the flags alone, after later calls changed d.
+        # In an advance only the advanced worlds (sel) count: the others are restored.
         w = wp.tid()
-        bits = overflow[w] & mask
+        if w == 0:
+            flags[r, 2] = ncollision[0]
+            flags[r, 3] = nacon[0]
+        if is_step == 0 and sel[offset + w] == 0:
+            return
+        bits = overflow[w] & bitmask
         if bits != 0:
-            wp.atomic_or(flags, r, bits)
+            wp.atomic_or(flags, r, 0, bits)
+            wp.atomic_max(flags, r, 1, nefc[w])
+            if is_step != 0:
+                ok[offset + w] = 0
 
     @wp.kernel
     def _restore2d_kernel(
@@ -280,7 +318,7 @@ class WarpBackend(Backend):
                 self.njmax.append(nj)
                 nw = int(self._count[r])
                 m = mjw.put_model(robot.model, batch_sizes={f: nw for f in RANDOMIZABLE_FIELDS})
-                m.opt.warn_overflow = 0  # reported by this backend instead (see _check_overflow)
+                m.opt.warn_overflow = 0  # reported by this backend instead (see check_overflow)
                 d = mjw.make_data(robot.model, nworld=nw, nconmax=ncon, njmax=nj)
                 self._m.append(m)
                 self._d.append(d)
@@ -296,7 +334,8 @@ class WarpBackend(Backend):
             self._c1 = wp.zeros((n, 5), dtype=float)
             self._ok = wp.ones(n, dtype=wp.int32)
             self._mask = wp.zeros(n, dtype=wp.int32)
-            self._flags = wp.zeros(len(self.robots), dtype=int)
+            # Per robot: overflow bits, peak nefc, candidate pairs, contacts (see _overflow_kernel).
+            self._flags = wp.zeros((len(self.robots), 4), dtype=int)
             self._block = wp.zeros((1, n, BLOCK_SIZE), dtype=float)
             self._taps: dict[tuple[int, ...], wp.array] = {}
             # Snapshots for advance() of a subset (per robot: qpos, qvel, act, qacc_warmstart, sensordata, time).
@@ -310,7 +349,16 @@ class WarpBackend(Backend):
         self._c0_t, self._c1_t = wp.to_torch(self._c0), wp.to_torch(self._c1)
         self._ok_t, self._mask_t = wp.to_torch(self._ok), wp.to_torch(self._mask)
         self._block_t = wp.to_torch(self._block)[0]
+        self._flags_t = wp.to_torch(self._flags)
         self._graphs: dict[tuple, object] = {}
+        #: Bounds-check slot ids passed as CUDA tensors too (costs a sync per call); host ids always are.
+        self.check_ids = bool(os.environ.get(ENV_CHECK_IDS))
+        self._nsteps = 0  # step() calls so far, to name the call that overflowed
+        # Lagged overflow check (CUDA): flags copies not yet checked, as (call, host copy, event),
+        # and a pool of free (pinned buffer, event) pairs. Off on Warp's CPU device.
+        self._lagged = self._cuda
+        self._pending: list[tuple[str, object, object]] = []
+        self._free: list[tuple[object, object]] = []
         # Every slot starts at its robot's nominal pose and hold ctrl, so read() is valid at once.
         for r, robot in enumerate(self.robots):
             mjm = robot.model
@@ -344,15 +392,28 @@ class WarpBackend(Backend):
 
     # --- helpers ----------------------------------------------------------------------------
     def _local(self, env_ids, robot: int) -> torch.Tensor:
-        ids = self.asarray(env_ids, torch.int64).reshape(-1)
-        local = ids - int(self._start[robot])
-        if bool(((local < 0) | (local >= int(self._count[robot]))).any()):
-            lo, hi = int(self._start[robot]), int(self._start[robot] + self._count[robot])
+        """Slot ids -> indices into ``robots[robot]``'s worlds, checking the slots belong to it.
+
+        Host ids (numpy, lists, ints, CPU tensors) are always checked, on the host. Ids given as a
+        CUDA tensor (the task layer's resets) are checked only when :attr:`check_ids` is set (env
+        var ``GETUP_BENCH_WARP_CHECK_IDS=1``): the check needs the ids on the host, a device sync
+        per call. Unchecked out-of-range ids fail in torch's indexing or write the wrong worlds.
+        """
+        lo, hi = int(self._start[robot]), int(self._start[robot] + self._count[robot])
+        if isinstance(env_ids, torch.Tensor) and env_ids.device.type != "cpu":
+            ids = env_ids.to(device=self._tdev, dtype=torch.int64).reshape(-1)
+            bad = self.check_ids and bool(((ids < lo) | (ids >= hi)).any())
+        else:
+            host = np.asarray(env_ids.numpy() if isinstance(env_ids, torch.Tensor) else env_ids)
+            host = host.astype(np.int64, copy=False).reshape(-1)
+            bad = bool(((host < lo) | (host >= hi)).any())
+            ids = torch.as_tensor(host, dtype=torch.int64, device=self._tdev)
+        if bad:
             raise ValueError(
                 f"warp backend: slots are bound to robots; {self.robots[robot].name} owns slots "
                 f"[{lo}, {hi}) only (can_switch_robots is False)"
             )
-        return local
+        return ids - lo
 
     def _launch(self, key: tuple, body) -> None:
         """Run ``body`` (Warp launches only) on the device: graph-captured on CUDA, eager on CPU."""
@@ -375,17 +436,62 @@ class WarpBackend(Backend):
     def _physics_step(self, r: int) -> None:
         mjw.step(self._m[r], self._d[r])
 
-    def _check_overflow(self) -> None:
-        flags = self._flags.numpy()
-        if not flags.any():
+    def _flags_done(self, call: str) -> None:
+        """After launching ``call``'s graph: check its flags now (CPU) or queue them (CUDA).
+
+        On CUDA the flags are copied to pinned host memory on the torch stream (which waits for
+        the graph) and an event is recorded; then every earlier pending copy is checked. Each call
+        has its own copy, so no overflow is lost between checks.
+        """
+        if not self._lagged:
+            self._raise_overflow(self._flags.numpy(), call, call)
+            return
+        if self._cuda:
+            if self._free:
+                host, event = self._free.pop()
+            else:
+                host = torch.empty(tuple(self._flags_t.shape), dtype=self._flags_t.dtype, pin_memory=True)
+                event = torch.cuda.Event()
+            host.copy_(self._flags_t, non_blocking=True)
+            event.record(torch.cuda.current_stream(self._tdev))
+        else:  # lagged mode on Warp's CPU device (tests of the CUDA logic)
+            host, event = self._flags.numpy().copy(), None
+        self._pending.append((call, host, event))
+        self._check_pending(keep=1, detected=call)
+
+    def _check_pending(self, keep: int, detected: str) -> None:
+        """Wait for and check all pending flag copies but the newest ``keep``, oldest first."""
+        while len(self._pending) > keep:
+            call, host, event = self._pending.pop(0)
+            if event is None:
+                flags = host
+            else:
+                event.synchronize()
+                flags = host.numpy().copy()
+                self._free.append((host, event))
+            self._raise_overflow(flags, call, detected)
+
+    def check_overflow(self) -> None:
+        """Wait for the device and raise if any call not yet checked overflowed a buffer.
+
+        On CUDA, ``step``/``advance`` check the previous call's overflow flags only (so the CPU
+        does not wait for the graph it just launched); call this to check the last one too.
+        :meth:`close` calls it.
+        """
+        self._check_pending(keep=0, detected="check_overflow()")
+
+    def _raise_overflow(self, flags: np.ndarray, call: str, detected: str) -> None:
+        """Raise the overflow error for ``flags`` (rows as in ``_overflow_kernel``) if any is set."""
+        if not flags[:, 0].any():
             return
         lines = []
-        for r in np.flatnonzero(flags):
-            bits, d, name = int(flags[r]), self._d[r], self.robots[r].name
+        for r in np.flatnonzero(flags[:, 0]):
+            bits, nefc, ncand, ncon = (int(x) for x in flags[r])
+            d, name = self._d[r], self.robots[r].name
             if bits & int(OverflowType.NEFC):
                 lines.append(
                     f"{name}: constraint rows exceeded njmax={self.njmax[r]} per world "
-                    f"(peak {int(d.nefc.numpy().max())}); raise njmax= (or {ENV_NJMAX})"
+                    f"(peak {nefc}); raise njmax= (or {ENV_NJMAX})"
                 )
             if bits & int(OverflowType.NJMAX_NNZ):
                 lines.append(
@@ -393,8 +499,8 @@ class WarpBackend(Backend):
                 )
             if bits & int(OverflowType.BROADPHASE | OverflowType.NARROWPHASE | OverflowType.CCD):
                 lines.append(
-                    f"{name}: contact buffer overflow ({int(d.ncollision.numpy()[0])} candidate pairs, "
-                    f"{int(d.nacon.numpy()[0])} contacts > nconmax={self.nconmax[r]} x {d.nworld} worlds); "
+                    f"{name}: contact buffer overflow ({ncand} candidate pairs, "
+                    f"{ncon} contacts > nconmax={self.nconmax[r]} x {d.nworld} worlds); "
                     f"raise nconmax= (or {ENV_NCONMAX})"
                 )
             if bits & int(OverflowType.CONTACT_MATCH):
@@ -402,8 +508,9 @@ class WarpBackend(Backend):
                     f"{name}: the self-contact sensor matched more than "
                     f"contact_sensor_maxmatch={self._m[r].opt.contact_sensor_maxmatch} contacts"
                 )
+        where = call if detected == call else f"{call} (detected in {detected})"
         raise RuntimeError(
-            "MuJoCo-Warp buffer overflow, results of this step are wrong:\n  - "
+            f"MuJoCo-Warp buffer overflow in {where}, results of that call are wrong:\n  - "
             + "\n  - ".join(lines)
             + "\n(make_backend('warp', ..., nconmax=..., njmax=...) sets per-world sizes for every robot)"
         )
@@ -443,7 +550,7 @@ class WarpBackend(Backend):
         self._mask_t.zero_()
         self._mask_t[ids] = 1
         self._launch(("advance", int(nsteps)), lambda: self._advance_body(int(nsteps)))
-        self._check_overflow()
+        self._flags_done(f"advance() after step {self._nsteps}")
 
     def _advance_body(self, nsteps: int) -> None:
         self._flags.zero_()
@@ -452,6 +559,7 @@ class WarpBackend(Backend):
             for k, a in snap.items():
                 wp.copy(a, getattr(d, k))
             d.qacc_warmstart.zero_()
+            d.overflow.zero_()  # sticky in MuJoCo-Warp; report this call's overflows only
             for _ in range(nsteps):
                 self._physics_step(r)
             for k, a in snap.items():
@@ -465,7 +573,17 @@ class WarpBackend(Backend):
                 dim=(d.nworld, BLOCK_SIZE),
                 inputs=[d.sensordata, robot.block_start, off, 0, self._block],
             )
-            wp.launch(_overflow_kernel, dim=d.nworld, inputs=[d.overflow, _OVERFLOW_MASK, r, self._flags])
+            self._launch_overflow(r, is_step=False)
+
+    def _launch_overflow(self, r: int, is_step: bool) -> None:
+        d = self._d[r]
+        wp.launch(
+            _overflow_kernel,
+            dim=d.nworld,
+            inputs=[d.overflow, d.nefc, d.ncollision, d.nacon, _OVERFLOW_MASK, r, int(self._start[r])]
+            + [int(is_step), self._mask],
+            outputs=[self._flags, self._ok],
+        )
 
     def step(self, ctrl_from, ctrl_to, substeps: int, taps: Sequence[int]):
         taps = tuple(int(t) for t in taps)
@@ -480,7 +598,8 @@ class WarpBackend(Backend):
             )
         out = self._taps[taps]
         self._launch(key, lambda: self._step_body(int(substeps), taps, out))
-        self._check_overflow()
+        self._nsteps += 1
+        self._flags_done(f"step {self._nsteps}")
         return wp.to_torch(out).to(torch.float64), self._ok_t != 0
 
     def _step_body(self, substeps: int, taps: tuple[int, ...], out) -> None:
@@ -488,6 +607,7 @@ class WarpBackend(Backend):
         for r, robot in enumerate(self.robots):
             d, off = self._d[r], int(self._start[r])
             d.qacc_warmstart.zero_()
+            d.overflow.zero_()
             for i in range(1, substeps + 1):
                 wp.launch(
                     _ramp_kernel,
@@ -507,7 +627,7 @@ class WarpBackend(Backend):
                 inputs=[d.sensordata, robot.block_start, off, 0, self._block],
             )
             wp.launch(_finite_kernel, dim=d.nworld, inputs=[d.qpos, d.qvel, out, off, self._ok])
-            wp.launch(_overflow_kernel, dim=d.nworld, inputs=[d.overflow, _OVERFLOW_MASK, r, self._flags])
+            self._launch_overflow(r, is_step=True)  # after _finite_kernel: may clear its ok
 
     def read(self):
         return self._block_t.to(torch.float64)
@@ -518,4 +638,8 @@ class WarpBackend(Backend):
         return self._views[r]["qpos"][local].double().cpu().numpy()
 
     def close(self) -> None:
-        self._graphs.clear()
+        """Check pending overflow flags (raises if a call overflowed), then drop the graphs."""
+        try:
+            self.check_overflow()
+        finally:
+            self._graphs.clear()

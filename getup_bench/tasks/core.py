@@ -141,8 +141,9 @@ class GetUpCore:
             else:
                 robots = self.robot_of(ids)
         robots = be.asarray(robots, xp.int64)
+        single = len(self.robots) == 1  # every slot is robot 0: no nonzero() (a device sync)
         for r in range(len(self.robots)):
-            sel = xp.nonzero(robots == r)[0]
+            sel = xp.arange(k, dtype=xp.int64, device=be.device) if single else xp.nonzero(robots == r)[0]
             if int(sel.shape[0]) == 0:
                 continue
             rid = ids[sel]
