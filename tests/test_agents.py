@@ -358,6 +358,27 @@ def test_ppo_time_limit_stops_after_an_iteration(tiny_presets, tmp_path):
     assert get_agent("ppo").preset("tiny").gamma == 0.99  # other agents keep the preset
 
 
+def test_run_extend_trains_finished_seeds_further(tiny_presets, tmp_path, capsys):
+    import json
+
+    base = ["run", "--agent", "crossq", "--preset", "tiny", "--task", TASK, "--out", str(tmp_path), *QUICK]
+    assert main([*base, "--steps", "160"]) == 0
+    sd = tmp_path / TASK / "crossq-tiny" / "seed-0"
+    first = (sd / "policy.onnx").read_bytes()
+    assert main([*base, "--steps", "240"]) == 2 and "add --extend" in capsys.readouterr().err
+    assert main([*base, "--steps", "240", "--extend"]) == 0
+    assert json.loads((sd / "eval.json").read_text())["env_steps"] == 240
+    kept = sd / "at-160-steps"
+    assert json.loads((kept / "eval.json").read_text())["env_steps"] == 160
+    assert (kept / "policy.onnx").read_bytes() == first  # the earlier policy is kept, not lost
+    assert load_result(tmp_path / TASK / "crossq-tiny" / "result.json")["seeds"][0]["env_steps"] == 240
+    capsys.readouterr()
+    assert main([*base, "--steps", "240", "--extend"]) == 2
+    assert "needs more --steps" in capsys.readouterr().err
+    assert main([*base, "--steps", "320", "--extend", "--num-envs", "3"]) == 2
+    assert "only raises --steps" in capsys.readouterr().err
+
+
 def test_set_overrides_are_typed_like_the_preset():
     agent = get_agent("ppo")
     agent.set_overrides(["hidden_dims=64,32", "entropy_coef=1", "obs_normalization=False", "schedule=fixed"])

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import re
 import time
 from collections.abc import Sequence
@@ -71,6 +72,7 @@ class RunConfig:
     eval_episodes: int | None = None
     train_bank_size: int | None = None
     overrides: tuple[str, ...] = ()  # "KEY=VALUE" hyperparameter changes (--set)
+    extend: bool = False  # raise --steps of an existing run: finished seeds train on (--extend)
     notes: tuple[str, ...] = field(default=(), compare=False)
 
 
@@ -101,21 +103,52 @@ def _settings(cfg: RunConfig, agent: Agent, preset: str, spec: TaskSpec, steps: 
     }
 
 
-def _check_settings(root: Path, settings: dict) -> None:
-    """Refuse to mix seeds trained with other settings into one result."""
+def _check_settings(root: Path, settings: dict, extend: bool = False) -> int | None:
+    """Refuse to mix seeds trained with other settings into one result.
+
+    With ``extend``, a larger ``steps`` is the one change allowed: run.json is updated and the
+    previous budget returned (seeds evaluated below it are trained on, see :func:`_reopen_seed`).
+    """
     path = root / "run.json"
-    if path.exists():
-        before = json.loads(path.read_text())
-        # hyperparameters are compared as JSON (tuples become lists)
-        now = json.loads(json.dumps(settings))
-        diff = sorted(k for k in set(before) | set(now) if before.get(k) != now.get(k))
-        if diff:
-            raise RunError(
-                f"{root} holds a run with other settings ({', '.join(diff)} differ); "
-                "use another --out or remove that folder"
-            )
-    else:
+    if not path.exists():
         atomic_write_json(path, settings)
+        return None
+    before = json.loads(path.read_text())
+    # hyperparameters are compared as JSON (tuples become lists)
+    now = json.loads(json.dumps(settings))
+    diff = sorted(k for k in set(before) | set(now) if before.get(k) != now.get(k))
+    if extend and diff == ["steps"] and now["steps"] > before["steps"]:
+        atomic_write_json(path, settings)
+        return int(before["steps"])
+    if extend and set(diff) - {"steps"}:
+        raise RunError(
+            f"--extend only raises --steps of the run in {root}; "
+            f"{', '.join(k for k in diff if k != 'steps')} differ"
+        )
+    if extend:
+        raise RunError(f"--extend needs more --steps than the run in {root} has ({before['steps']})")
+    if diff:
+        hint = " or add --extend to train its seeds further" if diff == ["steps"] else ""
+        raise RunError(
+            f"{root} holds a run with other settings ({', '.join(diff)} differ); "
+            f"use another --out, remove that folder{hint}"
+        )
+    return None
+
+
+def _reopen_seed(sd: Path, steps: int) -> bool:
+    """Move a seed's evaluation and final policy, trained for fewer than ``steps``, to
+    ``sd/at-<n>-steps/`` (kept, not deleted) so that training resumes from its checkpoint."""
+    ev = json.loads((sd / "eval.json").read_text())
+    done = int(ev["env_steps"])
+    if done >= steps:
+        return False
+    keep = sd / f"at-{done}-steps"
+    keep.mkdir(exist_ok=True)
+    for f in ["eval.json", "train.json", *(p.name for p in sd.glob("policy.*"))]:
+        if (sd / f).exists():
+            os.replace(sd / f, keep / f)
+    return True
 
 
 def train_seed(
@@ -232,13 +265,15 @@ def run(cfg: RunConfig, log=print) -> dict:
     root = run_dir(cfg.out, spec.id, agent.name, agent.preset_label(preset))
     root.mkdir(parents=True, exist_ok=True)
     settings = _settings(cfg, agent, preset, spec, steps, backend)
-    _check_settings(root, settings)
+    extended_from = _check_settings(root, settings, cfg.extend)
     started = time.time()
     evals: list[dict] = []
     first_policy: Policy | None = None
     for seed in cfg.seeds:
         sd = root / f"seed-{seed}"
         eval_file = sd / "eval.json"
+        if eval_file.exists() and cfg.extend and _reopen_seed(sd, steps):
+            log(f"seed {seed}: extending from {extended_from or 'fewer'} to {steps} steps")
         if eval_file.exists():
             log(f"seed {seed}: finished earlier ({eval_file}), skipping")
             evals.append(json.loads(eval_file.read_text()))

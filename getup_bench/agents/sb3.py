@@ -251,10 +251,17 @@ class _CheckpointCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         if self.num_timesteps - self.last >= self.every:
-            self.last = self.num_timesteps
-            save_atomically(self.out_dir / CHECKPOINT_BUFFER, self.model.save_replay_buffer)
-            save_atomically(self.out_dir / CHECKPOINT, self.model.save)
+            self._save()
         return True
+
+    def _on_training_end(self) -> None:
+        if self.num_timesteps > self.last:  # the final state, so `run --extend` resumes exactly here
+            self._save()
+
+    def _save(self) -> None:
+        self.last = self.num_timesteps
+        save_atomically(self.out_dir / CHECKPOINT_BUFFER, self.model.save_replay_buffer)
+        save_atomically(self.out_dir / CHECKPOINT, self.model.save)
 
 
 # --- agents ----------------------------------------------------------------------------------

@@ -42,6 +42,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             eval_episodes=args.eval_episodes,
             train_bank_size=args.train_bank_size,
             overrides=tuple(args.set),
+            extend=args.extend,
         )
         result = run(cfg, log=log)
     except (AgentError, RunError, UnknownTaskError, ResultError) as exc:
@@ -77,6 +78,12 @@ def register(sub) -> None:
     p.add_argument("--out", default="runs", help="output folder (default: runs)")
     p.add_argument("--video", help="also render a few evaluation episodes of the first seed to this mp4")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument(
+        "--extend",
+        action="store_true",
+        help="raise --steps of an existing run: finished seeds resume from their checkpoints "
+        "(earlier evaluations move to seed-K/at-N-steps/)",
+    )
     p.add_argument(
         "--set",
         action="append",
