@@ -373,8 +373,10 @@ def test_run_extend_trains_finished_seeds_further(tiny_presets, tmp_path, capsys
     assert (kept / "policy.onnx").read_bytes() == first  # the earlier policy is kept, not lost
     assert load_result(tmp_path / TASK / "crossq-tiny" / "result.json")["seeds"][0]["env_steps"] == 240
     capsys.readouterr()
-    assert main([*base, "--steps", "240", "--extend"]) == 2
-    assert "needs more --steps" in capsys.readouterr().err
+    assert main([*base, "--steps", "240", "--extend"]) == 0  # nothing left to extend: skips
+    assert "finished earlier" in capsys.readouterr().err
+    assert main([*base, "--steps", "200", "--extend"]) == 2
+    assert "needs at least the --steps" in capsys.readouterr().err
     assert main([*base, "--steps", "320", "--extend", "--num-envs", "3"]) == 2
     assert "only raises --steps" in capsys.readouterr().err
 

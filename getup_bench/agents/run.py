@@ -107,7 +107,8 @@ def _check_settings(root: Path, settings: dict, extend: bool = False) -> int | N
     """Refuse to mix seeds trained with other settings into one result.
 
     With ``extend``, a larger ``steps`` is the one change allowed: run.json is updated and the
-    previous budget returned (seeds evaluated below it are trained on, see :func:`_reopen_seed`).
+    previous budget returned (seeds evaluated below the budget are trained on, see
+    :func:`_reopen_seed`; one process per seed may extend the same run).
     """
     path = root / "run.json"
     if not path.exists():
@@ -117,16 +118,17 @@ def _check_settings(root: Path, settings: dict, extend: bool = False) -> int | N
     # hyperparameters are compared as JSON (tuples become lists)
     now = json.loads(json.dumps(settings))
     diff = sorted(k for k in set(before) | set(now) if before.get(k) != now.get(k))
-    if extend and diff == ["steps"] and now["steps"] > before["steps"]:
-        atomic_write_json(path, settings)
-        return int(before["steps"])
     if extend and set(diff) - {"steps"}:
         raise RunError(
             f"--extend only raises --steps of the run in {root}; "
             f"{', '.join(k for k in diff if k != 'steps')} differ"
         )
+    if extend and now["steps"] < before["steps"]:
+        raise RunError(f"--extend needs at least the --steps of the run in {root} ({before['steps']})")
     if extend:
-        raise RunError(f"--extend needs more --steps than the run in {root} has ({before['steps']})")
+        if diff:
+            atomic_write_json(path, settings)
+        return int(before["steps"])
     if diff:
         hint = " or add --extend to train its seeds further" if diff == ["steps"] else ""
         raise RunError(
@@ -136,19 +138,19 @@ def _check_settings(root: Path, settings: dict, extend: bool = False) -> int | N
     return None
 
 
-def _reopen_seed(sd: Path, steps: int) -> bool:
+def _reopen_seed(sd: Path, steps: int) -> int | None:
     """Move a seed's evaluation and final policy, trained for fewer than ``steps``, to
     ``sd/at-<n>-steps/`` (kept, not deleted) so that training resumes from its checkpoint."""
     ev = json.loads((sd / "eval.json").read_text())
     done = int(ev["env_steps"])
     if done >= steps:
-        return False
+        return None
     keep = sd / f"at-{done}-steps"
     keep.mkdir(exist_ok=True)
     for f in ["eval.json", "train.json", *(p.name for p in sd.glob("policy.*"))]:
         if (sd / f).exists():
             os.replace(sd / f, keep / f)
-    return True
+    return done
 
 
 def train_seed(
@@ -265,15 +267,15 @@ def run(cfg: RunConfig, log=print) -> dict:
     root = run_dir(cfg.out, spec.id, agent.name, agent.preset_label(preset))
     root.mkdir(parents=True, exist_ok=True)
     settings = _settings(cfg, agent, preset, spec, steps, backend)
-    extended_from = _check_settings(root, settings, cfg.extend)
+    _check_settings(root, settings, cfg.extend)
     started = time.time()
     evals: list[dict] = []
     first_policy: Policy | None = None
     for seed in cfg.seeds:
         sd = root / f"seed-{seed}"
         eval_file = sd / "eval.json"
-        if eval_file.exists() and cfg.extend and _reopen_seed(sd, steps):
-            log(f"seed {seed}: extending from {extended_from or 'fewer'} to {steps} steps")
+        if eval_file.exists() and cfg.extend and (done := _reopen_seed(sd, steps)) is not None:
+            log(f"seed {seed}: extending from {done} to {steps} steps (earlier evaluation kept)")
         if eval_file.exists():
             log(f"seed {seed}: finished earlier ({eval_file}), skipping")
             evals.append(json.loads(eval_file.read_text()))
