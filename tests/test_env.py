@@ -133,6 +133,9 @@ def test_banks_rebuild_bit_identically_and_splits_are_disjoint():
     assert not (a.qpos[:, None, :] == other.qpos[None, :, :]).all(axis=-1).any()
     cached = load_or_build(robot, "eval", 11, 24)
     assert cached.hash == a.hash
+    from getup_bench.eval import banks
+
+    assert f"-g{banks.generator_fingerprint()}-" in banks.bank_path(robot, "eval", 11, 24).name
     again = load_or_build(robot, "eval", 11, 24)  # read back from the cache
     assert again.hash == a.hash
 

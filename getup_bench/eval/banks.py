@@ -19,7 +19,9 @@ bank is bit-identical when rebuilt from the same model, generator, seed and size
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import inspect
 import io
 import os
 import zlib
@@ -220,8 +222,26 @@ def generate_bank(
     )
 
 
+@functools.cache
+def generator_fingerprint() -> str:
+    """Hash of the generator code, its constants and the MuJoCo version: part of the cache key,
+    so a cached bank is never reused after either changed (a rebuilt bank that comes out the
+    same keeps its content hash)."""
+    parts = [
+        inspect.getsource(f) for f in (_trunk_offset, _candidates, _lowest_point, _settle, generate_bank)
+    ]
+    parts += [
+        repr((DROP_HEIGHT, SETTLE_STEPS, STANDING_P, CROUCH_RAD, STANDING_CLEARANCE)),
+        mujoco.__version__,
+    ]
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:8]
+
+
 def bank_path(robot: Robot, split: str, seed: int, size: int, generator: str = EVAL_GENERATOR):
-    return cache_dir("banks") / f"{robot.name}-{robot.model_hash}-{generator}-{split}-s{seed}-n{size}.npz"
+    name = (
+        f"{robot.name}-{robot.model_hash}-{generator}-g{generator_fingerprint()}-{split}-s{seed}-n{size}.npz"
+    )
+    return cache_dir("banks") / name
 
 
 def load_or_build(
