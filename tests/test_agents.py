@@ -381,6 +381,19 @@ def test_run_extend_trains_finished_seeds_further(tiny_presets, tmp_path, capsys
     assert "only raises --steps" in capsys.readouterr().err
 
 
+def test_ppo_actor_output_scale_starts_at_the_hold_action(tiny_presets, tmp_path):
+    agent = get_agent("ppo")
+    agent.set_overrides(["actor_output_scale=0", "learning_rate=0", "schedule=fixed", "time_limit_s=0"])
+    policy = agent.train(SPEC, 10_000, 0, tmp_path, preset="tiny", progress=False, train_bank_size=32)
+    assert np.array_equal(policy(OBS), np.zeros((len(OBS), 5), np.float32))  # untrained: exactly hold
+    plain = get_agent("ppo")
+    plain.set_overrides(["learning_rate=0", "schedule=fixed", "time_limit_s=0"])
+    other = plain.train(
+        SPEC, 10_000, 0, tmp_path / "plain", preset="tiny", progress=False, train_bank_size=32
+    )
+    assert np.abs(other(OBS)).max() > 1e-3
+
+
 def test_set_overrides_are_typed_like_the_preset():
     agent = get_agent("ppo")
     agent.set_overrides(["hidden_dims=64,32", "entropy_coef=1", "obs_normalization=False", "schedule=fixed"])

@@ -122,6 +122,9 @@ class PPOPreset:
     activation: str = "elu"
     obs_normalization: bool = True
     init_std: float = 0.5  # in normalized action units (x 2*pi rad/s)
+    # Scale of the actor's output layer at initialization; 0.01 starts the policy near the zero
+    # (hold) action, as recommended by Andrychowicz et al. 2021 ("What matters in on-policy RL").
+    actor_output_scale: float = 1.0
     save_interval: int = 50  # iterations between checkpoints
     time_limit_s: float | None = None  # stop after the iteration that crosses this wall time
     action_convention: str = field(default="2*pi*clip(raw,-1,1)", compare=False)
@@ -333,6 +336,11 @@ class PPOAgent(Agent):
         runner = _Runner(env, p.runner_cfg(), log_dir=str(out), device=str(env.device))
         done = 0
         ckpt = _latest_checkpoint(out) if resume else None
+        if ckpt is None and p.actor_output_scale != 1.0:
+            last = [m for m in runner.alg.actor.modules() if isinstance(m, torch.nn.Linear)][-1]
+            with torch.no_grad():
+                last.weight.mul_(p.actor_output_scale)
+                last.bias.zero_()
         if ckpt is not None:
             infos = runner.load(str(ckpt), map_location=str(env.device)) or {}
             done = int(infos.get("completed_iterations", runner.current_learning_iteration + 1))
