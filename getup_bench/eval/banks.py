@@ -117,14 +117,14 @@ def _candidates(
     lo, hi = robot.pitch_ctrlrange[:, 0], robot.pitch_ctrlrange[:, 1]
     targets = np.clip(rng.uniform(-np.pi, np.pi, size=(n, 5)), lo, hi)
     pitch = rng.uniform(-np.pi / 2, np.pi / 2, size=n)
+    hold = robot.hold_ctrl()
     upright = np.zeros(n, dtype=bool)
     if standing_p > 0:
         upright = rng.uniform(size=n) < standing_p
         o = rng.uniform(-CROUCH_RAD, CROUCH_RAD, size=n)
         crouch = np.stack([0 * o, 0 * o, -o, 2 * o, -o], axis=1)  # [elbow, shoulder, hip, knee, ankle]
-        nominal = robot.hold_ctrl()[robot.pitch_actuators[0]]
-        targets[upright] = np.clip(nominal + crouch, lo, hi)[upright]
-    ctrl = np.tile(robot.hold_ctrl(), (n, 1))
+        targets[upright] = np.clip(hold[robot.pitch_actuators[0]] + crouch, lo, hi)[upright]
+    ctrl = np.tile(hold, (n, 1))
     ctrl[:, robot.pitch_actuators[0]] = targets
     ctrl[:, robot.pitch_actuators[1]] = targets
     qpos = np.tile(robot.nominal_qpos, (n, 1))
@@ -134,9 +134,10 @@ def _candidates(
     c, s = np.cos(pitch), np.sin(pitch)
     rotated = np.stack([c * o[0] + s * o[2], np.full(n, o[1]), -s * o[0] + c * o[2]], axis=1)
     qpos[:, :3] = np.array([0.0, 0.0, DROP_HEIGHT]) - rotated
-    standing = robot.nominal_qpos.copy()
-    standing[2] += STANDING_CLEARANCE - _lowest_point(robot)
-    qpos[upright] = standing
+    if upright.any():
+        standing = robot.nominal_qpos.copy()
+        standing[2] += STANDING_CLEARANCE - _lowest_point(robot)
+        qpos[upright] = standing
     data = mujoco.MjData(m)
     mujoco.mj_resetData(m, data)
     base = np.empty(mujoco.mj_stateSize(m, _FULL))
@@ -155,10 +156,10 @@ def _lowest_point(robot: Robot) -> float:
     robot_geoms = [
         g for g in range(m.ngeom) if g != robot.floor_geom and m.geom_contype[g] | m.geom_conaffinity[g]
     ]
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
     low = np.inf
-    for g in robot_geoms:  # offline, once per bank
-        half = m.geom_aabb[g, 3:]
-        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+    for g in robot_geoms:  # offline, once per candidate batch
+        corners = signs * m.geom_aabb[g, 3:]
         world = d.geom_xpos[g] + (d.geom_xmat[g].reshape(3, 3) @ (corners + m.geom_aabb[g, :3]).T).T
         low = min(low, float(world[:, 2].min()))
     return low
