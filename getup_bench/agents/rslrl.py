@@ -232,6 +232,11 @@ class _Runner(OnPolicyRunner):
         save_atomically(path, lambda f: torch.save(saved, f))
 
 
+def _time_limit(p: PPOPreset) -> float | None:
+    """The wall-time budget: ``GETUP_BENCH_TIME_LIMIT_S`` (e.g. to fit a GPU lease), else the preset's."""
+    return float(os.environ.get("GETUP_BENCH_TIME_LIMIT_S", 0)) or p.time_limit_s
+
+
 def _latest_checkpoint(out: Path) -> Path | None:
     found = [
         (int(m.group(1)), p)
@@ -270,9 +275,9 @@ class PPOAgent(Agent):
 
     def hyperparameters(self, preset: str | None, num_envs: int | None = None) -> dict[str, Any]:
         hp = super().hyperparameters(preset, num_envs)
-        hp["runner_cfg"] = self.preset(preset).runner_cfg()
-        if float(os.environ.get("GETUP_BENCH_TIME_LIMIT_S", 0)):  # the override, as trained
-            hp["time_limit_s"] = float(os.environ["GETUP_BENCH_TIME_LIMIT_S"])
+        p = self.preset(preset)
+        hp["runner_cfg"] = p.runner_cfg()
+        hp["time_limit_s"] = _time_limit(p)  # with the env override, as trained
         return hp
 
     def train(
@@ -348,8 +353,7 @@ class PPOAgent(Agent):
         bar = ProgressBar(iterations * per_iter, f"ppo seed {seed}", progress, initial=done * per_iter)
         log_iteration = runner.logger.log
         completed = [done]
-        # GETUP_BENCH_TIME_LIMIT_S overrides the preset's wall-time budget (e.g. to fit a GPU lease).
-        time_limit = float(os.environ.get("GETUP_BENCH_TIME_LIMIT_S", 0)) or p.time_limit_s
+        time_limit = _time_limit(p)
 
         def log_and_advance(*args, **kwargs) -> None:
             log_iteration(*args, **kwargs)

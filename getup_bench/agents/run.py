@@ -103,17 +103,17 @@ def _settings(cfg: RunConfig, agent: Agent, preset: str, spec: TaskSpec, steps: 
     }
 
 
-def _check_settings(root: Path, settings: dict, extend: bool = False) -> int | None:
+def _check_settings(root: Path, settings: dict, extend: bool = False) -> None:
     """Refuse to mix seeds trained with other settings into one result.
 
-    With ``extend``, a larger ``steps`` is the one change allowed: run.json is updated and the
-    previous budget returned (seeds evaluated below the budget are trained on, see
-    :func:`_reopen_seed`; one process per seed may extend the same run).
+    With ``extend``, a larger ``steps`` is the one change allowed: run.json is updated (seeds
+    evaluated below the budget are trained on, see :func:`_reopen_seed`; one process per seed
+    may extend the same run).
     """
     path = root / "run.json"
     if not path.exists():
         atomic_write_json(path, settings)
-        return None
+        return
     before = json.loads(path.read_text())
     # hyperparameters are compared as JSON (tuples become lists)
     now = json.loads(json.dumps(settings))
@@ -128,14 +128,13 @@ def _check_settings(root: Path, settings: dict, extend: bool = False) -> int | N
     if extend:
         if diff:
             atomic_write_json(path, settings)
-        return int(before["steps"])
+        return
     if diff:
         hint = " or add --extend to train its seeds further" if diff == ["steps"] else ""
         raise RunError(
             f"{root} holds a run with other settings ({', '.join(diff)} differ); "
             f"use another --out, remove that folder{hint}"
         )
-    return None
 
 
 def _reopen_seed(sd: Path, steps: int) -> int | None:
@@ -264,9 +263,9 @@ def run(cfg: RunConfig, log=print) -> dict:
         raise RunError(f"--steps must be >= 0, got {steps}")
     if not cfg.seeds:
         raise RunError("no seeds to run")
-    root = run_dir(cfg.out, spec.id, agent.name, agent.preset_label(preset))
-    root.mkdir(parents=True, exist_ok=True)
     settings = _settings(cfg, agent, preset, spec, steps, backend)
+    root = run_dir(cfg.out, spec.id, agent.name, settings["preset"])
+    root.mkdir(parents=True, exist_ok=True)
     _check_settings(root, settings, cfg.extend)
     started = time.time()
     evals: list[dict] = []
@@ -292,8 +291,8 @@ def run(cfg: RunConfig, log=print) -> dict:
         log(
             f"seed {seed}: {rates} ({ev['env_steps']} steps, train {train_s} s, eval {ev['eval_wall_time_s']:.0f} s)"
         )
-        write_result(root / "result.json", _result(cfg, agent, preset, spec, settings, evals, root, started))
-    result = _result(cfg, agent, preset, spec, settings, evals, root, started)
+        write_result(root / "result.json", _result(cfg, agent, spec, settings, evals, root, started))
+    result = _result(cfg, agent, spec, settings, evals, root, started)
     write_result(root / "result.json", result)
     if cfg.video is not None:
         from getup_bench.agents.video import record_video
@@ -306,7 +305,7 @@ def run(cfg: RunConfig, log=print) -> dict:
     return result
 
 
-def _result(cfg, agent, preset, spec, settings, evals, root, started) -> dict:
+def _result(cfg, agent, spec, settings, evals, root, started) -> dict:
     hp = {**settings["hyperparameters"], "steps": settings["steps"]}
     extra = {
         "run_dir": str(root),
@@ -322,7 +321,7 @@ def _result(cfg, agent, preset, spec, settings, evals, root, started) -> dict:
     return build_result(
         spec,
         agent,
-        agent.preset_label(preset),
+        settings["preset"],  # the label: PRESET+<hash> with --set
         hp,
         settings["backend"],
         settings["device"],
