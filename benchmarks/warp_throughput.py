@@ -7,7 +7,7 @@ For each robot and world count (1 control step = 25 physics steps of every world
   the vector env does -- timed with no syncs but one at each end.
 * **raw**: the same physics work without the backend and task layer. The same ``put_model`` (the
   randomizable fields batched to one row per world, nominal values), world count and
-  ``nconmax``/``njmax``; world ``i`` starts from fallen bank state ``i mod len(bank)`` (the env
+  ``nconmax``/``njmax``/``contact_maxmatch``; world ``i`` starts from fallen bank state ``i mod len(bank)`` (the env
   draws bank states at random) after one physics step, as the env's reset does. Every control
   step writes new pitch targets with one small torch update outside the graph -- previous target
   + U(-3, 3) rad/s x 0.05 s, clipped to the actuator ctrlrange, left and right alike, as the
@@ -159,7 +159,11 @@ def bench_env(
     if profile:
         _profile(be, one, profile, warmup + 2 * steps)
     if backend == "warp":
-        out["nconmax"], out["njmax"] = be.nconmax[0], be.njmax[0]
+        out["nconmax"], out["njmax"], out["contact_maxmatch"] = (
+            be.nconmax[0],
+            be.njmax[0],
+            be.contact_maxmatch[0],
+        )
     be.close()  # the warp backend checks the last call's overflow flags here
     return out
 
@@ -189,9 +193,7 @@ def _profile(be, one, path: str, first: int) -> None:
         f.write(table)
 
 
-def bench_raw(
-    robot, bank, nworld: int, steps: int, warmup: int, nconmax: int, njmax: int, substeps: int, device=None
-) -> dict:
+def bench_raw(robot, bank, nworld: int, steps: int, warmup: int, sizes, substeps: int, device=None) -> dict:
     """Raw ``mujoco_warp.step`` throughput with the env's physics work, in control steps/s.
 
     See the module docstring for what "raw" includes.
@@ -207,7 +209,8 @@ def bench_raw(
     with wp.ScopedDevice(wdev):
         m = mjw.put_model(robot.model, batch_sizes={f: nworld for f in RANDOMIZABLE_FIELDS})
         m.opt.warn_overflow = 0
-        d = mjw.make_data(robot.model, nworld=nworld, nconmax=nconmax, njmax=njmax)
+        m.opt.contact_sensor_maxmatch = sizes.contact_maxmatch
+        d = mjw.make_data(robot.model, nworld=nworld, nconmax=sizes.nconmax, njmax=sizes.njmax)
     idx = np.arange(nworld) % len(bank)
     qpos, ctrl = wp.to_torch(d.qpos), wp.to_torch(d.ctrl)
     qpos[:] = torch.as_tensor(bank.qpos[idx], dtype=torch.float32, device=tdev)
@@ -323,7 +326,7 @@ def main(argv=None) -> int:
             continue
         robot = _robot(name, args.uhg_dir)
         bank = generate_bank(robot, args.bank_size, 0)
-        nconmax, njmax = buffer_sizes(robot)
+        sizes = buffer_sizes(robot)
         cpu = None
         if args.cpu_envs:
             cpu = bench_env(robot, bank, "mujoco", args.cpu_envs, args.cpu_steps, 1)
@@ -332,7 +335,7 @@ def main(argv=None) -> int:
             try:
                 prof = args.profile if profile_at == (name, nw) else None
                 env = bench_env(robot, bank, "warp", nw, args.steps, args.warmup, device, True, prof)
-                raw = bench_raw(robot, bank, nw, args.steps, args.warmup, nconmax, njmax, 25, device)
+                raw = bench_raw(robot, bank, nw, args.steps, args.warmup, sizes, 25, device)
             except Exception as exc:  # record and go on: one failing model must not end the run
                 traceback.print_exc()
                 rows.append({"robot": name, "worlds": nw, "error": repr(exc)})
@@ -350,8 +353,7 @@ def main(argv=None) -> int:
                 "cpu_steps_per_s": cpu["steps_per_s"] if cpu else None,
                 "cpu_envs": args.cpu_envs,
                 "warp_over_cpu": env["steps_per_s"] / cpu["steps_per_s"] if cpu else None,
-                "nconmax": nconmax,
-                "njmax": njmax,
+                **sizes._asdict(),
                 "raw_overflow": raw["overflow"],
                 "wall_s": time.perf_counter() - t,
             }

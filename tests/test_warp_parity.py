@@ -209,6 +209,29 @@ def test_overflow_marks_only_its_worlds_and_the_lagged_check_reports_it():
         be.set_state(torch.tensor([4]), 0, np.zeros((1, m.nq)), np.zeros((1, m.nu)))
 
 
+def test_self_contact_sensor_overflow_names_its_setting():
+    """Bank state 6 of bez1 starts with 4 self-contacts: more than a sensor limit of 2."""
+    be, _ = _overflow_backend([0, 6], contact_maxmatch=2)
+    assert be._m[0].opt.contact_sensor_maxmatch == 2
+    with pytest.raises(
+        RuntimeError, match=r"(?s)self-contact sensor.*contact_maxmatch=2 .*GETUP_BENCH_CONTACT_MAXMATCH"
+    ):
+        be.advance(np.arange(2), 1)
+
+
+def test_buffer_sizes_bound_the_sensor_by_the_contact_buffer(monkeypatch):
+    from getup_bench.backends.warp import ENV_CONTACT_MAXMATCH, buffer_sizes
+
+    r = builtin("bez1")
+    for nconmax in (16, 64, 65, 896):
+        maxmatch = buffer_sizes(r, nconmax=nconmax, njmax=64).contact_maxmatch
+        assert maxmatch >= max(64, nconmax) and maxmatch & (maxmatch - 1) == 0  # power of two
+    assert buffer_sizes(r, nconmax=896, njmax=64).contact_maxmatch == 1024
+    assert buffer_sizes(r, nconmax=896, njmax=64, contact_maxmatch=8).contact_maxmatch == 8
+    monkeypatch.setenv(ENV_CONTACT_MAXMATCH, "32")
+    assert buffer_sizes(r, nconmax=896, njmax=64).contact_maxmatch == 32
+
+
 @pytest.mark.gpu
 def test_overflow_lagged_check_cuda():
     """CUDA: ok False in the overflowing step, the error one call later (graph replay included)."""

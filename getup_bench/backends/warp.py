@@ -32,9 +32,11 @@ Warp's CPU device the check runs at once, inside the call that overflowed.
 from __future__ import annotations
 
 import functools
+import math
 import os
 import warnings
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -58,6 +60,7 @@ else:
 
 ENV_NCONMAX = "GETUP_BENCH_NCONMAX"
 ENV_NJMAX = "GETUP_BENCH_NJMAX"
+ENV_CONTACT_MAXMATCH = "GETUP_BENCH_CONTACT_MAXMATCH"
 ENV_CHECK_IDS = "GETUP_BENCH_WARP_CHECK_IDS"  # bounds-check slot ids given as CUDA tensors (a sync)
 BUFFER_MARGIN = 2.0  # contact/constraint buffers = measured peak x margin
 
@@ -266,10 +269,21 @@ def measure_buffers(robot: Robot, nstates: int = 6, nsteps: int = 500, seed: int
     return peak
 
 
-def buffer_sizes(robot: Robot, nconmax: int | None = None, njmax: int | None = None) -> tuple[int, int]:
-    """Per-world contact and constraint buffer sizes: explicit, from env vars, else measured."""
+class BufferSizes(NamedTuple):
+    """Per-world MuJoCo-Warp buffer sizes of one robot."""
+
+    nconmax: int  # contacts
+    njmax: int  # constraint rows
+    contact_maxmatch: int  # contacts the self-contact sensor may match (Option.contact_sensor_maxmatch)
+
+
+def buffer_sizes(
+    robot: Robot, nconmax: int | None = None, njmax: int | None = None, contact_maxmatch: int | None = None
+) -> BufferSizes:
+    """Per-world buffer sizes: explicit, from env vars, else measured (peak x ``BUFFER_MARGIN``)."""
     nconmax = nconmax or int(os.environ.get(ENV_NCONMAX, 0)) or None
     njmax = njmax or int(os.environ.get(ENV_NJMAX, 0)) or None
+    contact_maxmatch = contact_maxmatch or int(os.environ.get(ENV_CONTACT_MAXMATCH, 0)) or None
     if nconmax is None or njmax is None:
         peak = measure_buffers(robot)
         round8 = lambda x: int(-(-x // 8) * 8)  # noqa: E731
@@ -277,7 +291,13 @@ def buffer_sizes(robot: Robot, nconmax: int | None = None, njmax: int | None = N
             nconmax = max(16, round8(BUFFER_MARGIN * max(peak["ncon"], peak["ncandidates"])))
         if njmax is None:
             njmax = max(64, round8(BUFFER_MARGIN * peak["nefc"]))
-    return int(nconmax), int(njmax)
+    if contact_maxmatch is None:
+        # At least the per-world contact budget: matches never outnumber a world's contacts. A CPU
+        # count of self-contacts does not bound them:
+        # official wolfgang peaks at 36 in CPU drops, yet matched more than 64 on the GPU.
+        # Power of two: the size of the sensor's tile sort. At least MuJoCo-Warp's default, 64.
+        contact_maxmatch = max(64, 1 << math.ceil(math.log2(nconmax)))
+    return BufferSizes(int(nconmax), int(njmax), int(contact_maxmatch))
 
 
 class WarpBackend(Backend):
@@ -293,6 +313,7 @@ class WarpBackend(Backend):
         device: str | None = None,
         nconmax: int | None = None,
         njmax: int | None = None,
+        contact_maxmatch: int | None = None,
     ):
         _require_warp()
         super().__init__(robots, num_envs)
@@ -308,17 +329,19 @@ class WarpBackend(Backend):
         self._env_robot = torch.as_tensor(
             np.repeat(np.arange(len(self.robots)), self._count), dtype=torch.int64, device=self._tdev
         )
-        self.nconmax, self.njmax = [], []
+        self.nconmax, self.njmax, self.contact_maxmatch = [], [], []
         self._m, self._d, self._fields, self._cols = [], [], [], []
         self._views: list[dict[str, torch.Tensor]] = []
         with wp.ScopedDevice(self._wdev):
             for r, robot in enumerate(self.robots):
-                ncon, nj = buffer_sizes(robot, nconmax, njmax)
+                ncon, nj, maxmatch = buffer_sizes(robot, nconmax, njmax, contact_maxmatch)
                 self.nconmax.append(ncon)
                 self.njmax.append(nj)
+                self.contact_maxmatch.append(maxmatch)
                 nw = int(self._count[r])
                 m = mjw.put_model(robot.model, batch_sizes={f: nw for f in RANDOMIZABLE_FIELDS})
                 m.opt.warn_overflow = 0  # reported by this backend instead (see check_overflow)
+                m.opt.contact_sensor_maxmatch = maxmatch  # read when the step is launched/captured
                 d = mjw.make_data(robot.model, nworld=nw, nconmax=ncon, njmax=nj)
                 self._m.append(m)
                 self._d.append(d)
@@ -506,13 +529,15 @@ class WarpBackend(Backend):
             if bits & int(OverflowType.CONTACT_MATCH):
                 lines.append(
                     f"{name}: the self-contact sensor matched more than "
-                    f"contact_sensor_maxmatch={self._m[r].opt.contact_sensor_maxmatch} contacts"
+                    f"contact_maxmatch={self.contact_maxmatch[r]} contacts; "
+                    f"raise contact_maxmatch= (or {ENV_CONTACT_MAXMATCH})"
                 )
         where = call if detected == call else f"{call} (detected in {detected})"
         raise RuntimeError(
             f"MuJoCo-Warp buffer overflow in {where}, results of that call are wrong:\n  - "
             + "\n  - ".join(lines)
-            + "\n(make_backend('warp', ..., nconmax=..., njmax=...) sets per-world sizes for every robot)"
+            + "\n(make_backend('warp', ..., nconmax=..., njmax=..., contact_maxmatch=...) sets per-world sizes "
+            "for every robot)"
         )
 
     # --- Backend API ------------------------------------------------------------------------
