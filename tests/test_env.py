@@ -77,6 +77,26 @@ def test_nan_action_is_a_clear_error():
         env.step(bad)
 
 
+def test_nan_action_lagged_check_holds_targets_and_raises_one_step_late():
+    """What CUDA does (no host wait per step), exercised on the CPU backend."""
+    env = GetUpVectorEnv("GetUp-Bez1-v0", num_envs=3, **TINY)
+    env.reset(seed=0)
+    core = env.core
+    core.lag_action_check = True
+    ctrl = core.ctrl.copy()
+    bad = np.full((3, 5), 1.0)
+    bad[2, 0] = np.inf
+    env.step(bad)  # queued, not raised
+    np.testing.assert_array_equal(core.ctrl[2], ctrl[2])  # env 2 held its targets
+    assert not np.array_equal(core.ctrl[0], ctrl[0])
+    with pytest.raises(ValueError, match=r"envs \[2\] in step 1 \(detected in step 2; those envs held"):
+        env.step(np.zeros((3, 5)))
+    env.step(bad)
+    with pytest.raises(ValueError, match=r"envs \[2\] in step 3 \(detected in check_actions\(\)"):
+        env.close()
+    core.check_actions()  # nothing left pending
+
+
 def test_blow_up_ends_that_episode_and_resets_it_without_crashing_the_batch():
     env = GetUpVectorEnv("GetUp-Wolfgang-v0", num_envs=4, randomize=False, **TINY)
     env.reset(seed=0)

@@ -257,6 +257,25 @@ def test_overflow_lagged_check_cuda():
 
 
 @pytest.mark.gpu
+def test_nan_action_lagged_check_cuda():
+    """CUDA: a NaN action holds that env's targets and raises in the next step, no host wait."""
+    if not torch.cuda.is_available():
+        pytest.skip("no CUDA device")
+    _, core = _cores(builtin("bez1"), "cuda")
+    assert core.lag_action_check
+    core.reset(np.arange(N_ENVS))
+    ctrl = core.ctrl.clone()
+    bad = torch.ones((N_ENVS, 5), dtype=torch.float64, device="cuda")
+    bad[1, 3] = float("nan")
+    core.step(bad)
+    assert torch.equal(core.ctrl[1], ctrl[1]) and not torch.equal(core.ctrl[0], ctrl[0])
+    with pytest.raises(ValueError, match=r"envs \[1\] in step 1 \(detected in step 2"):
+        core.step(torch.zeros_like(bad))
+    core.step(torch.zeros_like(bad))
+    core.close()  # clean: nothing raised
+
+
+@pytest.mark.gpu
 @pytest.mark.parametrize("name", FAST_ROBOTS)
 def test_builtin_parity_cuda(name):
     if not torch.cuda.is_available():

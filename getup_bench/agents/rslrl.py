@@ -94,7 +94,7 @@ class RslRlVecEnv(VecEnv):
         return self.get_observations(), rew, done.long(), extras
 
     def close(self) -> None:
-        self.core.backend.close()
+        self.core.close()
 
 
 # --- presets ---------------------------------------------------------------------------------

@@ -68,7 +68,7 @@ def record_video(
                         writer.append_data(frame)
                 renderer.close()  # the next robot has another model
                 renderer = None
-                core.backend.close()
+                core.close()
         finally:
             writer.close()
             if renderer is not None:

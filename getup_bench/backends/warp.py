@@ -41,6 +41,7 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
+from getup_bench._lagged import LaggedCopies
 from getup_bench.backends.base import RANDOMIZABLE_FIELDS, Backend
 from getup_bench.robots.robot import BLOCK_SIZE, Robot
 
@@ -377,11 +378,9 @@ class WarpBackend(Backend):
         #: Bounds-check slot ids passed as CUDA tensors too (costs a sync per call); host ids always are.
         self.check_ids = bool(os.environ.get(ENV_CHECK_IDS))
         self._nsteps = 0  # step() calls so far, to name the call that overflowed
-        # Lagged overflow check (CUDA): flags copies not yet checked, as (call, host copy, event),
-        # and a pool of free (pinned buffer, event) pairs. Off on Warp's CPU device.
+        # Lagged overflow check (CUDA): flag copies not yet checked. Off on Warp's CPU device.
         self._lagged = self._cuda
-        self._pending: list[tuple[str, object, object]] = []
-        self._free: list[tuple[object, object]] = []
+        self._pending = LaggedCopies(cuda=self._cuda)
         # Every slot starts at its robot's nominal pose and hold ctrl, so read() is valid at once.
         for r, robot in enumerate(self.robots):
             mjm = robot.model
@@ -469,29 +468,13 @@ class WarpBackend(Backend):
         if not self._lagged:
             self._raise_overflow(self._flags.numpy(), call, call)
             return
-        if self._cuda:
-            if self._free:
-                host, event = self._free.pop()
-            else:
-                host = torch.empty(tuple(self._flags_t.shape), dtype=self._flags_t.dtype, pin_memory=True)
-                event = torch.cuda.Event()
-            host.copy_(self._flags_t, non_blocking=True)
-            event.record(torch.cuda.current_stream(self._tdev))
-        else:  # lagged mode on Warp's CPU device (tests of the CUDA logic)
-            host, event = self._flags.numpy().copy(), None
-        self._pending.append((call, host, event))
+        # On Warp's CPU device (tests of the CUDA logic) the copy is a plain numpy copy.
+        self._pending.push(call, self._flags_t if self._cuda else self._flags.numpy())
         self._check_pending(keep=1, detected=call)
 
     def _check_pending(self, keep: int, detected: str) -> None:
         """Wait for and check all pending flag copies but the newest ``keep``, oldest first."""
-        while len(self._pending) > keep:
-            call, host, event = self._pending.pop(0)
-            if event is None:
-                flags = host
-            else:
-                event.synchronize()
-                flags = host.numpy().copy()
-                self._free.append((host, event))
+        for call, flags in self._pending.pop(keep):
             self._raise_overflow(flags, call, detected)
 
     def check_overflow(self) -> None:

@@ -69,7 +69,7 @@ def evaluate_policy(
         try:
             ep = run_episodes(core, policy, np.arange(n))
         finally:
-            core.backend.close()
+            core.close()
         ok = ep["success"]
         results[robot.name] = {
             "success_rate": float(ok.mean()),

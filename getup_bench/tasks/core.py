@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from getup_bench._lagged import LaggedCopies
 from getup_bench.backends.base import Backend
 from getup_bench.eval.banks import Bank
 from getup_bench.robots.robot import PITCH_DOFS, Robot
@@ -118,6 +119,11 @@ class GetUpCore:
         self.steps = xp.zeros(n, dtype=xp.int64, device=dev) if _is_torch(xp) else np.zeros(n, np.int64)
         self.stand = self.steps > 0
         self.stand_step = self.steps * 0
+        # On CUDA, non-finite actions are checked one step late (no host wait per step): the step
+        # that gets them holds those envs' targets and the next step (or check_actions) raises.
+        self.lag_action_check = _is_torch(xp) and str(dev).startswith("cuda")
+        self._bad_actions = LaggedCopies(cuda=self.lag_action_check)
+        self._nsteps = 0
 
     # --- resets -----------------------------------------------------------------------------
     def robot_of(self, ids):
@@ -210,10 +216,13 @@ class GetUpCore:
         action = self.backend.asarray(action, xp.float64)
         if action.shape != self.ctrl.shape:
             raise ValueError(f"action must have shape {tuple(self.ctrl.shape)} (envs x {len(PITCH_DOFS)})")
+        self._nsteps += 1
         bad = ~xp.all(xp.isfinite(action), axis=-1)
-        if bool(xp.any(bad)):
-            envs = _to_np(xp.nonzero(bad)[0]).tolist()
-            raise ValueError(f"action is NaN or infinite for envs {envs}; actions must be finite rad/s")
+        if self.lag_action_check:
+            self._bad_actions.push(f"step {self._nsteps}", bad)
+            action = xp.where(bad[:, None], xp.zeros_like(action), action)
+        elif bool(xp.any(bad)):
+            self._raise_bad_actions(_to_np(bad), f"step {self._nsteps}", f"step {self._nsteps}")
         action = xp.clip(action, -s.vmax, s.vmax)
         robot = self.backend.env_robot
         target = sem.next_ctrl(
@@ -239,7 +248,35 @@ class GetUpCore:
         rew = xp.where(ok, rew, xp.zeros_like(rew))
         self.ctrl = target
         self.prev_action = action
+        if self.lag_action_check:  # the previous step's actions, long since on the host
+            self._check_actions(keep=1, detected=f"step {self._nsteps}")
         return StepResult(obs, rew, terminated, truncated, success, tts, ~ok)
+
+    def close(self) -> None:
+        """Close the backend (which checks its last call), after checking the last actions."""
+        try:
+            self.check_actions()
+        finally:
+            self.backend.close()
+
+    def check_actions(self) -> None:
+        """Raise if an action not yet checked was NaN or infinite (CUDA checks one step late)."""
+        self._check_actions(keep=0, detected="check_actions()")
+
+    def _check_actions(self, keep: int, detected: str) -> None:
+        for call, bad in self._bad_actions.pop(keep):
+            if bad.any():
+                self._raise_bad_actions(bad, call, detected)
+
+    @staticmethod
+    def _raise_bad_actions(bad: np.ndarray, call: str, detected: str) -> None:
+        envs = np.flatnonzero(bad).tolist()
+        where = (
+            call if detected == call else f"{call} (detected in {detected}; those envs held their targets)"
+        )
+        raise ValueError(
+            f"action is NaN or infinite for envs {envs} in {where}; actions must be finite rad/s"
+        )
 
 
 def _is_torch(xp) -> bool:

@@ -201,7 +201,7 @@ class GetUpEnv(gym.Env):
         return render_array(robot, self.core.backend.get_qpos(0))
 
     def close(self):
-        self.core.backend.close()
+        self.core.close()
 
 
 class GetUpVectorEnv(VectorEnv):
@@ -271,4 +271,4 @@ class GetUpVectorEnv(VectorEnv):
         return obs, res.reward, res.terminated, res.truncated, infos
 
     def close_extras(self, **kwargs):
-        self.core.backend.close()
+        self.core.close()
