@@ -158,12 +158,6 @@ def bench_env(
         out["physics_fraction"] = ins.seconds() / dt2  # share of the (second pass's) loop time
     if profile:
         _profile(be, one, profile, warmup + 2 * steps)
-    if backend == "warp":
-        out["nconmax"], out["njmax"], out["contact_maxmatch"] = (
-            be.nconmax[0],
-            be.njmax[0],
-            be.contact_maxmatch[0],
-        )
     be.close()  # the warp backend checks the last call's overflow flags here
     return out
 

@@ -118,14 +118,11 @@ def _check_settings(root: Path, settings: dict, extend: bool = False) -> None:
     # hyperparameters are compared as JSON (tuples become lists)
     now = json.loads(json.dumps(settings))
     diff = sorted(k for k in set(before) | set(now) if before.get(k) != now.get(k))
-    if extend and set(diff) - {"steps"}:
-        raise RunError(
-            f"--extend only raises --steps of the run in {root}; "
-            f"{', '.join(k for k in diff if k != 'steps')} differ"
-        )
-    if extend and now["steps"] < before["steps"]:
-        raise RunError(f"--extend needs at least the --steps of the run in {root} ({before['steps']})")
     if extend:
+        if others := [k for k in diff if k != "steps"]:
+            raise RunError(f"--extend only raises --steps of the run in {root}; {', '.join(others)} differ")
+        if now["steps"] < before["steps"]:
+            raise RunError(f"--extend needs at least the --steps of the run in {root} ({before['steps']})")
         if diff:
             atomic_write_json(path, settings)
         return

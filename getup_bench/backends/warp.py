@@ -293,10 +293,9 @@ def buffer_sizes(
         if njmax is None:
             njmax = max(64, round8(BUFFER_MARGIN * peak["nefc"]))
     if contact_maxmatch is None:
-        # At least the per-world contact budget: matches never outnumber a world's contacts. A CPU
-        # count of self-contacts does not bound them:
-        # official wolfgang peaks at 36 in CPU drops, yet matched more than 64 on the GPU.
-        # Power of two: the size of the sensor's tile sort. At least MuJoCo-Warp's default, 64.
+        # The per-world contact budget: matches never outnumber a world's contacts. A CPU count of
+        # self-contacts does not bound them (official wolfgang: 36 in CPU drops, > 64 on the GPU).
+        # A power of two (the sensor's tile sort size), at least MuJoCo-Warp's default of 64.
         contact_maxmatch = max(64, 1 << math.ceil(math.log2(nconmax)))
     return BufferSizes(int(nconmax), int(njmax), int(contact_maxmatch))
 
@@ -468,8 +467,7 @@ class WarpBackend(Backend):
         if not self._lagged:
             self._raise_overflow(self._flags.numpy(), call, call)
             return
-        # On Warp's CPU device (tests of the CUDA logic) the copy is a plain numpy copy.
-        self._pending.push(call, self._flags_t if self._cuda else self._flags.numpy())
+        self._pending.push(call, self._flags_t)  # on Warp's CPU device (tests): a numpy copy
         self._check_pending(keep=1, detected=call)
 
     def _check_pending(self, keep: int, detected: str) -> None:
