@@ -140,6 +140,29 @@ def test_rslrl_env_resets_done_envs_and_reports_timeouts():
     env.close()
 
 
+def test_ppo_gpu_preset_scales_rewards_and_reaches_rsl_rl():
+    """The gpu preset's gamma, reward scale and unclipped value loss are what rsl-rl's PPO gets."""
+    import dataclasses
+
+    import torch
+
+    from getup_bench.agents.rslrl import PPOAgent, RslRlVecEnv, _Runner
+    from getup_bench.tasks.envs import make_core
+
+    p = PPOAgent.presets["gpu"]
+    assert (p.gamma, p.reward_scale, p.use_clipped_value_loss) == (0.998, 0.05, False)
+    _, core = make_core(TASK, 2, seed=0, train_bank_size=32)
+    _, twin = make_core(TASK, 2, seed=0, train_bank_size=32)
+    env, ref = RslRlVecEnv(core, TASK, reward_scale=p.reward_scale), RslRlVecEnv(twin, TASK)
+    for _ in range(3):
+        a = torch.full((2, 5), 0.3)
+        torch.testing.assert_close(env.step(a)[1], ref.step(a)[1] * p.reward_scale)
+    alg = _Runner(env, dataclasses.replace(p, hidden_dims=(8,)).runner_cfg(), log_dir=None, device="cpu").alg
+    assert (alg.gamma, alg.use_clipped_value_loss) == (0.998, False)
+    env.close()
+    ref.close()
+
+
 def test_crossq_paper_preset_builds_the_uhg_spec_model():
     """uhg-spec §12: 512-512-256 actor and critics, every 4 vec-steps 512 updates, Adam b1 0.5."""
     import dataclasses

@@ -48,8 +48,9 @@ from getup_bench.tasks.spec import TaskSpec
 class RslRlVecEnv(VecEnv):
     """rsl-rl ``VecEnv`` over a :class:`GetUpCore` (torch tensors on the backend's device)."""
 
-    def __init__(self, core: GetUpCore, task_id: str):
+    def __init__(self, core: GetUpCore, task_id: str, reward_scale: float = 1.0):
         self.core = core
+        self.reward_scale = reward_scale
         self.num_envs = core.backend.num_envs
         self.num_actions = ACT_DIM
         self.max_episode_length = int(core.sem.max_steps)
@@ -74,7 +75,7 @@ class RslRlVecEnv(VecEnv):
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         act = actions.clamp(-1.0, 1.0) * VMAX
         res = self.core.step(act.double() if self._torch_backend else act.double().cpu().numpy())
-        obs, rew = self._tensor(res.obs), self._tensor(res.reward)
+        obs, rew = self._tensor(res.obs), self._tensor(res.reward) * self.reward_scale
         term, trunc = self._mask(res.terminated), self._mask(res.truncated)
         done = term | trunc
         self.episode_length_buf += 1
@@ -118,6 +119,11 @@ class PPOPreset:
     clip_param: float = 0.2
     value_loss_coef: float = 1.0
     max_grad_norm: float = 1.0
+    use_clipped_value_loss: bool = True
+    # PPO learns from reward * reward_scale; the optimal policy is unchanged (and advantages are
+    # normalized per batch), but the critic's targets, about r/(1 - gamma), stay O(10) instead of
+    # O(100-1000), which an MLP head with lr 1e-3 reaches in tens of iterations instead of hundreds.
+    reward_scale: float = 1.0
     hidden_dims: tuple[int, ...] = (512, 256, 128)
     activation: str = "elu"
     obs_normalization: bool = True
@@ -160,6 +166,7 @@ class PPOPreset:
                 "clip_param": self.clip_param,
                 "value_loss_coef": self.value_loss_coef,
                 "max_grad_norm": self.max_grad_norm,
+                "use_clipped_value_loss": self.use_clipped_value_loss,
             },
             "actor": self.actor_cfg(),
             "critic": critic,
@@ -267,6 +274,13 @@ class PPOAgent(Agent):
             num_learning_epochs=5,
             learning_rate=1e-3,
             entropy_coef=0.005,
+            # Standing earns only ~0.16 per step more than sitting upright (docs/task-v0.md); at
+            # gamma 0.998 that is worth ~80 in value, more than a sit-to-stand costs. The critic's
+            # targets are then ~r/0.002: scaled by 0.05 and fitted without PPO's value clipping
+            # (which lets a value move by at most clip_param per iteration).
+            gamma=0.998,
+            reward_scale=0.05,
+            use_clipped_value_loss=False,
             hidden_dims=(512, 256, 128),
             save_interval=100,
             time_limit_s=600.0,
@@ -316,7 +330,7 @@ class PPOAgent(Agent):
             seed=seed,
             train_bank_size=train_bank_size,
         )
-        env = RslRlVecEnv(core, spec.id)
+        env = RslRlVecEnv(core, spec.id, reward_scale=p.reward_scale)
         # rsl-rl prints a block per iteration: it goes to rsl_rl.log, the progress bar to stderr
         with open(out / "rsl_rl.log", "a", encoding="utf-8") as log, contextlib.redirect_stdout(log):
             try:
