@@ -140,8 +140,8 @@ def test_rslrl_env_resets_done_envs_and_reports_timeouts():
     env.close()
 
 
-def test_ppo_gpu_preset_scales_rewards_and_reaches_rsl_rl():
-    """The gpu preset's gamma, reward scale and unclipped value loss are what rsl-rl's PPO gets."""
+def test_ppo_reward_scale_and_value_clipping_reach_rsl_rl():
+    """``reward_scale`` scales what PPO learns from; ``use_clipped_value_loss`` reaches rsl-rl's PPO."""
     import dataclasses
 
     import torch
@@ -149,16 +149,18 @@ def test_ppo_gpu_preset_scales_rewards_and_reaches_rsl_rl():
     from getup_bench.agents.rslrl import PPOAgent, RslRlVecEnv, _Runner
     from getup_bench.tasks.envs import make_core
 
-    p = PPOAgent.presets["gpu"]
-    assert (p.gamma, p.reward_scale, p.use_clipped_value_loss) == (0.998, 0.05, False)
+    p = dataclasses.replace(
+        PPOAgent.presets["fast"], gamma=0.998, reward_scale=0.05, use_clipped_value_loss=False, hidden_dims=(8,)
+    )
     _, core = make_core(TASK, 2, seed=0, train_bank_size=32)
     _, twin = make_core(TASK, 2, seed=0, train_bank_size=32)
     env, ref = RslRlVecEnv(core, TASK, reward_scale=p.reward_scale), RslRlVecEnv(twin, TASK)
     for _ in range(3):
         a = torch.full((2, 5), 0.3)
         torch.testing.assert_close(env.step(a)[1], ref.step(a)[1] * p.reward_scale)
-    alg = _Runner(env, dataclasses.replace(p, hidden_dims=(8,)).runner_cfg(), log_dir=None, device="cpu").alg
+    alg = _Runner(env, p.runner_cfg(), log_dir=None, device="cpu").alg
     assert (alg.gamma, alg.use_clipped_value_loss) == (0.998, False)
+    assert PPOAgent.presets["gpu"].use_clipped_value_loss and PPOAgent.presets["gpu"].reward_scale == 1.0
     env.close()
     ref.close()
 

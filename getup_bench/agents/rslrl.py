@@ -274,13 +274,8 @@ class PPOAgent(Agent):
             num_learning_epochs=5,
             learning_rate=1e-3,
             entropy_coef=0.005,
-            # Standing earns only ~0.16 per step more than sitting upright (docs/task-v0.md); at
-            # gamma 0.998 that is worth ~80 in value, more than a sit-to-stand costs. The critic's
-            # targets are then ~r/0.002: scaled by 0.05 and fitted without PPO's value clipping
-            # (which lets a value move by at most clip_param per iteration).
-            gamma=0.998,
-            reward_scale=0.05,
-            use_clipped_value_loss=False,
+            # gamma 0.998 + reward_scale 0.05 + use_clipped_value_loss False was tried on an H100
+            # and learned far less in the same time (docs/results.md); the defaults stay.
             hidden_dims=(512, 256, 128),
             save_interval=100,
             time_limit_s=600.0,
