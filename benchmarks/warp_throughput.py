@@ -30,6 +30,7 @@ Prints a markdown table and writes JSON. ``--profile PATH`` writes a ``torch.pro
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import platform
@@ -48,6 +49,26 @@ PROFILE_STEPS = 10
 def _sync(torch, device: str) -> None:
     if str(device).startswith("cuda"):
         torch.cuda.synchronize(device)
+
+
+def _device_bytes_in_use(device: str) -> int | None:
+    """Bytes held by Warp's memory pool and torch's allocator on a CUDA device (None elsewhere)."""
+    import torch
+    import warp as wp
+
+    if not device.startswith("cuda") or not wp.is_mempool_enabled(device):
+        return None
+    return int(wp.get_mempool_used_mem_current(device)) + torch.cuda.memory_allocated(device)
+
+
+def _release_device_memory(device: str) -> None:
+    """Free what the last arm left (graphs, model and data arrays) before the next allocates its own."""
+    import torch
+
+    gc.collect()  # backend and core hold reference cycles; their arrays go with them
+    if device.startswith("cuda"):
+        torch.cuda.synchronize(device)
+        torch.cuda.empty_cache()
 
 
 def _robot(name: str, uhg_dir: str | None):
@@ -120,6 +141,7 @@ def bench_env(
     from getup_bench.tasks.core import GetUpCore
     from getup_bench.tasks.spec import NO_RANDOMIZATION
 
+    in_use = _device_bytes_in_use(str(device)) if backend == "warp" and device else None
     be = make_backend(backend, [robot], nworld, device=device)
     dev = str(be.device)
     core = GetUpCore(be, [bank], NO_RANDOMIZATION, seed=0)
@@ -158,6 +180,8 @@ def bench_env(
         out["physics_fraction"] = ins.seconds() / dt2  # share of the (second pass's) loop time
     if profile:
         _profile(be, one, profile, warmup + 2 * steps)
+    if in_use is not None:  # model, data, captured graph and task tensors, after the timed steps
+        out["device_mem_gib"] = (_device_bytes_in_use(dev) - in_use) / 2**30
     be.close()  # the warp backend checks the last call's overflow flags here
     return out
 
@@ -326,15 +350,20 @@ def main(argv=None) -> int:
             cpu = bench_env(robot, bank, "mujoco", args.cpu_envs, args.cpu_steps, 1)
         for nw in args.worlds:
             t = time.perf_counter()
+            env = raw = None
             try:
                 prof = args.profile if profile_at == (name, nw) else None
                 env = bench_env(robot, bank, "warp", nw, args.steps, args.warmup, device, True, prof)
+                _release_device_memory(device)
                 raw = bench_raw(robot, bank, nw, args.steps, args.warmup, sizes, 25, device)
             except Exception as exc:  # record and go on: one failing model must not end the run
                 traceback.print_exc()
-                rows.append({"robot": name, "worlds": nw, "error": repr(exc)})
+                arm = "env" if env is None else "raw"
+                rows.append({"robot": name, "worlds": nw, "error": f"{arm}: {exc!r}", "env": env, **sizes._asdict()})
                 dump()
                 continue
+            finally:
+                _release_device_memory(device)
             row = {
                 "robot": name,
                 "worlds": nw,
@@ -344,6 +373,7 @@ def main(argv=None) -> int:
                 "physics_fraction": env["physics_fraction"],
                 "env_overhead": raw["steps_per_s"] / env["steps_per_s"] - 1.0,
                 "resets_per_step": env["resets_per_step"],
+                "env_device_mem_gib": env.get("device_mem_gib"),
                 "cpu_steps_per_s": cpu["steps_per_s"] if cpu else None,
                 "cpu_envs": args.cpu_envs,
                 "warp_over_cpu": env["steps_per_s"] / cpu["steps_per_s"] if cpu else None,
@@ -364,18 +394,25 @@ def main(argv=None) -> int:
     )
     print(
         f"| robot | worlds | env | raw mujoco_warp | backend physics (in env) | env overhead (raw/env-1) "
-        f"| CPU backend ({args.cpu_envs} envs) | env / CPU |"
+        f"| CPU backend ({args.cpu_envs} envs) | env / CPU | env GPU memory |"
     )
-    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    gib = lambda x: f"{x:.1f} GiB" if x is not None else "-"  # noqa: E731
     for r in rows:
         if "error" in r:
-            print(f"| {r['robot']} | {r['worlds']} | error: {r['error'][:60]} | | | | | |")
+            env = r.get("env") or {}
+            env_s = f"{env['steps_per_s']:.0f}" if env else "-"
+            print(
+                f"| {r['robot']} | {r['worlds']} | {env_s} | error: {r['error'][:70]} | | | | | "
+                f"{gib(env.get('device_mem_gib'))} |"
+            )
             continue
         cpu_s = f"{r['cpu_steps_per_s']:.0f}" if r["cpu_steps_per_s"] else "-"
         ratio = f"{r['warp_over_cpu']:.2f}x" if r["warp_over_cpu"] else "-"
         print(
             f"| {r['robot']} | {r['worlds']} | {r['env_steps_per_s']:.0f} | {r['raw_steps_per_s']:.0f} | "
-            f"{r['physics_steps_per_s']:.0f} | {100 * r['env_overhead']:.1f}% | {cpu_s} | {ratio} |"
+            f"{r['physics_steps_per_s']:.0f} | {100 * r['env_overhead']:.1f}% | {cpu_s} | {ratio} | "
+            f"{gib(r['env_device_mem_gib'])} |"
         )
     if args.profile and profile_at:
         print(f"profile of {profile_at[0]} at {profile_at[1]} worlds: {args.profile}")
