@@ -165,6 +165,30 @@ def test_ppo_reward_scale_and_value_clipping_reach_rsl_rl():
     ref.close()
 
 
+def test_ppo_rnd_curiosity_bonus_is_rsl_rls_and_trains():
+    """``rnd_weight`` > 0 turns on rsl-rl's RND: weight per simulated second, predictor trained."""
+    import contextlib
+    import dataclasses
+    import io
+
+    from getup_bench.agents.rslrl import PPOAgent, RslRlVecEnv, _Runner
+    from getup_bench.tasks.envs import make_core
+
+    assert PPOAgent.presets["fast"].runner_cfg()["algorithm"]["rnd_cfg"] is None
+    p = dataclasses.replace(PPOAgent.presets["fast"], num_envs=2, num_steps_per_env=8, hidden_dims=(8,), rnd_weight=2.0)
+    _, core = make_core(TASK, 2, seed=0, train_bank_size=32)
+    env = RslRlVecEnv(core, TASK)
+    runner = _Runner(env, p.runner_cfg(), log_dir=None, device="cpu")
+    rnd = runner.alg.rnd
+    assert rnd is not None and rnd.initial_weight == pytest.approx(2.0 * 0.05)
+    before = [w.detach().clone() for w in rnd.predictor.parameters()]
+    with contextlib.redirect_stdout(io.StringIO()):
+        runner.learn(2)
+    assert any(not w.equal(b) for w, b in zip(rnd.predictor.parameters(), before, strict=True))
+    assert runner.alg.intrinsic_rewards.shape == (2,)
+    env.close()
+
+
 def test_crossq_paper_preset_builds_the_uhg_spec_model():
     """uhg-spec §12: 512-512-256 actor and critics, every 4 vec-steps 512 updates, Adam b1 0.5."""
     import dataclasses

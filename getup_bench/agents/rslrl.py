@@ -54,6 +54,7 @@ class RslRlVecEnv(VecEnv):
         self.num_envs = core.backend.num_envs
         self.num_actions = ACT_DIM
         self.max_episode_length = int(core.sem.max_steps)
+        self.step_dt = float(core.sem.control_dt)  # rsl-rl's RND scales its weight by this
         self._torch_backend = core.xp.__name__.endswith("torch")
         self.device = torch.device(core.backend.device if self._torch_backend else "cpu")
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
@@ -68,6 +69,10 @@ class RslRlVecEnv(VecEnv):
     def _mask(self, x: Any) -> torch.Tensor:
         t = x if isinstance(x, torch.Tensor) else torch.from_numpy(np.asarray(x))
         return t.to(self.device).bool()
+
+    @property
+    def unwrapped(self) -> RslRlVecEnv:
+        return self
 
     def get_observations(self) -> TensorDict:
         return TensorDict({"policy": self._obs}, batch_size=[self.num_envs], device=self.device)
@@ -124,6 +129,11 @@ class PPOPreset:
     # normalized per batch), but the critic's targets, about r/(1 - gamma), stay O(10) instead of
     # O(100-1000), which an MLP head with lr 1e-3 reaches in tens of iterations instead of hundreds.
     reward_scale: float = 1.0
+    # Curiosity bonus: rsl-rl's Random Network Distillation (Burda et al. 2018) on the policy
+    # observation, weight per second of simulated time (rsl-rl multiplies it by the 0.05 s step;
+    # intrinsic rewards normalized). 0 turns it off. Meant to reach states the extrinsic reward
+    # barely prefers, such as standing over sitting upright (docs/task-v0.md).
+    rnd_weight: float = 0.0
     hidden_dims: tuple[int, ...] = (512, 256, 128)
     activation: str = "elu"
     obs_normalization: bool = True
@@ -147,10 +157,23 @@ class PPOPreset:
     def runner_cfg(self) -> dict[str, Any]:
         critic = self.actor_cfg()
         del critic["distribution_cfg"]
+        groups = {"actor": ["policy"], "critic": ["policy"]}
+        rnd = None
+        if self.rnd_weight > 0:
+            groups["rnd_state"] = ["policy"]
+            rnd = {
+                "weight": self.rnd_weight,
+                "num_outputs": 16,
+                "predictor_hidden_dims": [256, 128],
+                "target_hidden_dims": [256, 128],
+                "state_normalization": True,
+                "reward_normalization": True,
+                "learning_rate": 1e-3,
+            }
         return {
             "num_steps_per_env": self.num_steps_per_env,
             "save_interval": self.save_interval,
-            "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
+            "obs_groups": groups,
             "logger": "tensorboard",
             "check_for_nan": True,
             "algorithm": {
@@ -167,6 +190,7 @@ class PPOPreset:
                 "value_loss_coef": self.value_loss_coef,
                 "max_grad_norm": self.max_grad_norm,
                 "use_clipped_value_loss": self.use_clipped_value_loss,
+                "rnd_cfg": rnd,
             },
             "actor": self.actor_cfg(),
             "critic": critic,
