@@ -350,7 +350,7 @@ def main(argv=None) -> int:
             cpu = bench_env(robot, bank, "mujoco", args.cpu_envs, args.cpu_steps, 1)
         for nw in args.worlds:
             t = time.perf_counter()
-            env = raw = None
+            env = None
             try:
                 prof = args.profile if profile_at == (name, nw) else None
                 env = bench_env(robot, bank, "warp", nw, args.steps, args.warmup, device, True, prof)
