@@ -454,8 +454,22 @@ class WarpBackend(Backend):
                 wp.capture_launch(graph)
             torch.cuda.current_stream(self._tdev).wait_stream(wp.stream_to_torch(stream))
 
-    def _physics_step(self, r: int) -> None:
-        mjw.step(self._m[r], self._d[r])
+    def _physics_step(self, r: int, sensors: bool = True) -> None:
+        """One ``mujoco_warp.step`` of robot ``r``'s worlds; ``sensors=False`` skips the sensor stages.
+
+        No sensor feeds the dynamics, and only the substeps a tap or the final block reads need
+        ``sensordata`` (3 of 25 per control step), so the others skip it: MuJoCo-Warp then leaves
+        ``sensordata`` zeroed and runs neither the sensor kernels nor the accelerometer's
+        ``rne_postconstraint``. The flag is read when the step is launched (or captured).
+        """
+        m = self._m[r]
+        flags = m.opt.disableflags
+        if not sensors:
+            m.opt.disableflags = flags | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        try:
+            mjw.step(m, self._d[r])
+        finally:
+            m.opt.disableflags = flags
 
     def _flags_done(self, call: str) -> None:
         """After launching ``call``'s graph: check its flags now (CPU) or queue them (CUDA).
@@ -566,8 +580,8 @@ class WarpBackend(Backend):
                 wp.copy(a, getattr(d, k))
             d.qacc_warmstart.zero_()
             d.overflow.zero_()  # sticky in MuJoCo-Warp; report this call's overflows only
-            for _ in range(nsteps):
-                self._physics_step(r)
+            for k in range(nsteps):
+                self._physics_step(r, sensors=k == nsteps - 1)
             for k, a in snap.items():
                 dst = getattr(d, k)
                 if dst.ndim == 1:
@@ -620,7 +634,7 @@ class WarpBackend(Backend):
                     dim=(d.nworld, 5),
                     inputs=[self._c0, self._c1, i / substeps, off, self._cols[r], d.ctrl],
                 )
-                self._physics_step(r)
+                self._physics_step(r, sensors=i == substeps or i in taps)
                 for t in (j for j, tap in enumerate(taps) if tap == i):
                     wp.launch(
                         _tap_kernel,
