@@ -164,6 +164,32 @@ def test_reset_subset_and_bound_slots():
         be.set_state(np.array([2]), 0, q[None], r.hold_ctrl()[None])
 
 
+def test_skipped_sensor_stages_change_neither_physics_nor_taps(monkeypatch):
+    """The step skips sensors on untapped substeps: states and tapped blocks equal all-sensor stepping."""
+    from getup_bench.backends.warp import WarpBackend
+
+    r = builtin("bez1")
+    bank = generate_bank(r, 4, 0)
+    taps = sem.V0.taps
+    runs = []
+    full = WarpBackend._physics_step
+    for skip in (True, False):
+        if not skip:
+            monkeypatch.setattr(WarpBackend, "_physics_step", lambda self, i, sensors=True: full(self, i))
+        be = make_backend("warp", [r], 4, device="cpu")
+        ids = np.arange(4)
+        be.set_state(ids, 0, bank.qpos, bank.ctrl)
+        be.advance(ids, 1)
+        ctrl = torch.as_tensor(bank.ctrl[:, r.pitch_actuators[0]])
+        blocks, _ = be.step(ctrl, ctrl + 0.1, sem.V0.substeps, taps)
+        runs.append((blocks.clone(), be.read().clone(), np.stack([be.get_qpos(i) for i in ids])))
+    (taps_skip, block_skip, q_skip), (taps_full, block_full, q_full) = runs
+    assert torch.equal(taps_skip, taps_full)
+    assert torch.equal(block_skip, block_full)
+    np.testing.assert_array_equal(q_skip, q_full)
+    assert torch.count_nonzero(taps_skip[0]) > 0  # the first tap (substep 1) was computed, not zeroed
+
+
 def _overflow_backend(states: list[int], device: str = "cpu", **sizes):
     """bez1, one world per entry of ``states`` (indices into an 8-state bank)."""
     r = builtin("bez1")
