@@ -15,6 +15,8 @@ For each robot and world count (1 control step = 25 physics steps of every world
   zeroes ``qacc_warmstart`` and runs 25 ``mujoco_warp.step`` calls (stream handshakes as in the
   backend). Not in raw: the ctrl ramp, sensor taps, stability and overflow checks, resets of
   ended worlds and the task layer's torch ops; that is what ``overhead = raw / env - 1`` measures.
+  Raw computes every sensor on every substep, as a plain ``mujoco_warp.step`` does; the backend
+  skips the sensor stages on the substeps no tap reads (22 of 25), so the overhead can be negative.
 * **backend physics**: control steps/s of the env loop counting only the time inside
   ``backend.step`` and ``backend.advance`` (GPU time between CUDA events around each call, in a
   second pass after the timed one; wall time on Warp's CPU device).
