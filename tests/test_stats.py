@@ -85,6 +85,18 @@ def test_degenerate_and_single_seed():
         summarize([0.1, float("nan")])
 
 
+@pytest.mark.parametrize("rate", [0.07, 0.29, 0.57, 0.91])
+def test_welch_constant_samples_are_undefined_not_infinitely_significant(rate):
+    # ten equal float rates have a float variance of ~1e-34, not 0: that must not read as p ~ 0
+    w = welch([rate] * 10, [0.0] * 10)
+    assert w.t is None and w.p is None and w.diff == pytest.approx(rate)
+    assert "zero variance" in w.notes[0]
+    # one constant side: Welch's test uses only the other side's variance
+    b = [0.1, 0.3, 0.2, 0.0, 0.4]
+    ref = st.ttest_ind([rate] * 10, b, equal_var=False)
+    assert welch([rate] * 10, b).p == pytest.approx(ref.pvalue, rel=1e-9)
+
+
 def test_summarize_is_seeded():
     x = list(np.random.default_rng(0).uniform(0, 1, 8))
     assert summarize(x, seed=0).ci95 == summarize(x, seed=0).ci95

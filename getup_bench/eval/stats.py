@@ -128,7 +128,10 @@ def welch(a: Sequence[float], b: Sequence[float]) -> Welch:
     diff = ma - mb
     if na < 2 or nb < 2:
         return Welch(None, None, None, diff, None, ma, mb, na, nb, ["needs at least 2 seeds on each side"])
-    va, vb = float(xa.var(ddof=1)) / na, float(xb.var(ddof=1)) / nb
+    # A constant sample has variance exactly 0; float arithmetic can leave ~1e-34 (e.g. ten 0.07s),
+    # which would turn "undefined" into t ~ 1e15, so compare the values themselves (as summarize does).
+    va = 0.0 if np.all(xa == xa[0]) else float(xa.var(ddof=1)) / na
+    vb = 0.0 if np.all(xb == xb[0]) else float(xb.var(ddof=1)) / nb
     se2 = va + vb
     if se2 == 0.0:
         return Welch(
