@@ -6,6 +6,7 @@ Budgets: a few hundred steps, 2-4 envs, 3 evaluation episodes, 32-state training
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -353,6 +354,21 @@ def test_run_eval_compare_and_resume(tiny_presets, tmp_path, capsys):
     capsys.readouterr()
     assert main([*argv, "--seeds", "0", "--steps", "999"]) == 2
     assert "other settings" in capsys.readouterr().err
+
+    # the result names the bank the seeds were evaluated on; seeds on different banks are refused
+    ev0_file = root / "seed-0" / "eval.json"
+    ev0 = json.loads(ev0_file.read_text())
+    evaluated = ev0["per_robot"]["sigmaban"]["bank_hash"]
+    assert load_result(root / "result.json")["banks"] == {"sigmaban": evaluated}
+    ev0["per_robot"]["sigmaban"]["bank_hash"] = "0" * 16
+    ev0_file.write_text(json.dumps(ev0))
+    result_before = (root / "result.json").read_bytes()
+    assert main([*argv, "--seeds", "0-1"]) == 2
+    err = capsys.readouterr().err
+    assert "evaluated on different banks" in err and f"bank {'0' * 16}: seeds 0" in err and "eval.json" in err
+    assert (root / "result.json").read_bytes() == result_before
+    assert main([*argv, "--seeds", "0-2"]) == 2  # refused before seed 2 trains
+    assert "seeds 1, <new seeds>" in capsys.readouterr().err and not (root / "seed-2").exists()
 
 
 def test_ppo_run_and_resume_from_rslrl_checkpoint(tiny_presets, tmp_path):

@@ -9,6 +9,7 @@ import pytest
 
 from getup_bench import results as R
 from getup_bench.results import wiring
+from getup_bench.results.compare import compare_results
 from getup_bench.tasks.spec import TaskSpec
 
 ROBOTS = ("bez1", "op3_rot", "bez2", "bez3", "sigmaban", "wolfgang", "nugus")
@@ -135,6 +136,54 @@ def test_consistency_errors():
     R.add_seed(bad, 0, _per_robot(1))
     with pytest.raises(R.ResultError, match="'bez2' is not an evaluation robot"):
         R.finalize(bad)
+
+
+def test_summary_must_match_the_seeds():
+    res = make_result()
+    bad = copy.deepcopy(res)
+    bad["summary"]["bez3"]["sd"] = 0.001
+    assert "summary/bez3/sd" in _errors(bad)
+    bad = copy.deepcopy(res)
+    del bad["summary"]["nugus"]
+    assert "no row for 'nugus'" in _errors(bad)
+
+
+def test_non_finite_numbers_are_refused(tmp_path):
+    res = make_result()
+    res["seeds"][0]["wall_time_s"] = float("inf")
+    res["summary"]["bez1"]["ci95"] = [float("nan"), 0.5]
+    msg = _errors(res)
+    assert "seeds/0/wall_time_s: inf is not a finite number" in msg
+    assert "summary/bez1/ci95/0: nan is not a finite number" in msg
+    path = tmp_path / "nan.json"
+    path.write_text(json.dumps(res))  # Python writes NaN/Infinity literals, which json.loads accepts
+    with pytest.raises(R.ResultError, match="not a finite number"):
+        R.load_result(path)
+
+
+def test_compare_notes_what_differs_besides_the_method():
+    a = make_result()
+    b = copy.deepcopy(a)
+    for s in b["seeds"]:
+        del s["per_robot"]["nugus"]
+        s["per_robot"]["bez1"] = dict(s["per_robot"]["bez1"], success_rate=0.1, successes=10)
+    b["task"]["spec_hash"] = "0" * 16
+    b["banks"]["bez2"] = "f" * 16
+    b["banks"]["bez3"] = None
+    R.summarize_result(b)
+    c = compare_results(a, b)
+    notes = "\n".join(c.notes)
+    assert [r.robot for r in c.robots] == [r for r in ROBOTS if r != "nugus"]
+    assert "not compared (only A evaluates them): nugus" in notes
+    assert "same task id, different task definitions" in notes
+    assert f"bez2: the results used different evaluation banks ({BANKS['bez2']} vs {'f' * 16})" in notes
+    assert "bez3: a result records no evaluation bank hash" in notes
+    # shown CIs come from the seeds, whatever the file's summary claims
+    b["summary"]["bez1"]["ci95"] = [0.5, 0.6]
+    assert compare_results(a, b).robots[0].ci95_b == [0.1, 0.1]
+    other = copy.deepcopy(a)
+    other["task"]["id"] = "GetUp-All-v0"
+    assert "different tasks: A GetUp-LOO-Wolfgang-v0, B GetUp-All-v0" in "\n".join(compare_results(a, other).notes)
 
 
 def test_load_rejects_truncated_and_oversized(tmp_path):

@@ -28,7 +28,7 @@ from typing import Any
 from getup_bench._io import atomic_write_json
 from getup_bench.agents.base import Agent, AgentError, Policy, get_agent
 from getup_bench.eval.evaluate import evaluate_policy
-from getup_bench.results import add_seed, finalize, new_result, write_result
+from getup_bench.results import add_seed, bank_hashes, finalize, new_result, write_result
 from getup_bench.tasks.registry import get_spec
 from getup_bench.tasks.spec import TaskSpec
 
@@ -225,6 +225,7 @@ def build_result(
         hyperparameters=hyperparameters,
         backend=backend,
         device=device,
+        banks=evaluated_banks(spec, evals, root),
         notes=list(notes) or None,
         extra=extra,
     )
@@ -243,6 +244,47 @@ def build_result(
             policy_path=policy_path,
         )
     return finalize(res)
+
+
+def evaluated_banks(spec: TaskSpec, evals: Sequence[dict], root: Path | None = None) -> dict[str, str]:
+    """The evaluation bank of each robot, as the seeds' ``eval.json`` records name it.
+
+    Seeds evaluated on different banks (e.g. a generator change between sessions) cannot share a
+    result; records from before bank hashes were kept are taken to use the current bank.
+    """
+    current: dict[str, str] = {}
+    banks: dict[str, str] = {}
+    for robot in spec.eval_robots:
+        seen: dict[str, list] = {}
+        for ev in evals:
+            row = ev["per_robot"].get(robot)
+            if row is None:
+                continue
+            if not row.get("bank_hash") and not current:
+                current = bank_hashes(spec)
+            seen.setdefault(row.get("bank_hash") or current[robot], []).append(ev["seed"])
+        if len(seen) > 1:
+            where = "; ".join(f"bank {h}: seeds {', '.join(map(str, sd))}" for h, sd in seen.items())
+            now = (current or bank_hashes(spec))[robot]
+            folder = root if root is not None else "the run folder"
+            raise RunError(
+                f"{robot}: the seeds were evaluated on different banks ({where}; the current bank "
+                f"is {now}). Delete seed-<k>/eval.json in {folder} for the seeds on another bank: "
+                "the next run evaluates their saved policies again on the current bank"
+            )
+        if seen:
+            banks[robot] = next(iter(seen))
+        else:
+            banks[robot] = (current or bank_hashes(spec))[robot]
+    return banks
+
+
+def _check_finished_banks(spec: TaskSpec, root: Path, seeds: Sequence[int]) -> None:
+    """Refuse before training when finished seeds used another bank than new seeds would."""
+    finished = [json.loads(f.read_text()) for k in seeds if (f := root / f"seed-{k}" / "eval.json").exists()]
+    if finished and len(finished) < len(seeds):
+        rows = {r: {"bank_hash": h} for r, h in bank_hashes(spec).items()}
+        evaluated_banks(spec, [*finished, {"seed": "<new seeds>", "per_robot": rows}], root)
 
 
 def run(cfg: RunConfig, log=print) -> dict:
@@ -264,6 +306,8 @@ def run(cfg: RunConfig, log=print) -> dict:
     root = run_dir(cfg.out, spec.id, agent.name, settings["preset"])
     root.mkdir(parents=True, exist_ok=True)
     _check_settings(root, settings, cfg.extend)
+    if not cfg.extend:
+        _check_finished_banks(spec, root, cfg.seeds)
     started = time.time()
     evals: list[dict] = []
     first_policy: Policy | None = None
@@ -355,7 +399,8 @@ def evaluate_file(
         "policy_sha256": hashlib.sha256(policy.data).hexdigest(),
         "action_scale": action_scale,
     }
-    extra = {"eval_backend": "mujoco", "eval_episodes_per_robot": episodes or EVAL_EPISODES}
+    ran = {row["episodes"] for row in per_robot.values()}
+    extra = {"eval_backend": "mujoco", "eval_episodes_per_robot": ran.pop() if len(ran) == 1 else sorted(ran)}
     notes = [f"evaluation of an exported policy file; seed {seed} is the label given with --seed"]
     result = build_result(spec, agent, None, hp, "mujoco", "cpu", [ev], None, extra, notes)
     if video is not None:

@@ -7,7 +7,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from getup_bench.eval.stats import welch
-from getup_bench.results.core import ResultError, result_robots, seed_rates
+from getup_bench.results.core import ResultError, result_robots, seed_rates, summary_row
 
 
 @dataclass
@@ -39,7 +39,10 @@ class Comparison:
 
 
 def compare_results(a: dict[str, Any], b: dict[str, Any]) -> Comparison:
-    """Per robot evaluated in both results, Welch's test of A vs B (as the paper does vs specialists)."""
+    """Per robot evaluated in both results, Welch's test of A vs B (as the paper does vs specialists).
+
+    The CIs shown are recomputed from the per-seed rates, not read from the files' summaries.
+    """
     ra, rb = result_robots(a), result_robots(b)
     common = [r for r in ra if r in rb]
     if not common:
@@ -47,8 +50,40 @@ def compare_results(a: dict[str, Any], b: dict[str, Any]) -> Comparison:
             f"no robot is evaluated in both results: A ({a['task']['id']}) has {', '.join(ra)}; "
             f"B ({b['task']['id']}) has {', '.join(rb)}"
         )
-    notes = []
     ta, tb = a["task"], b["task"]
+    notes = _provenance_notes(a, b, common)
+    for name, only in (("A", [r for r in ra if r not in rb]), ("B", [r for r in rb if r not in ra])):
+        if only:
+            notes.append(f"not compared (only {name} evaluates them): {', '.join(only)}")
+    rows = []
+    for robot in common:
+        rates_a, rates_b = seed_rates(a, robot), seed_rates(b, robot)
+        w = welch(rates_a, rates_b)
+        ci_a = summary_row(rates_a, robot in ta["zero_shot_robots"])["ci95"]
+        ci_b = summary_row(rates_b, robot in tb["zero_shot_robots"])["ci95"]
+        rows.append(RobotComparison(
+            robot=robot, mean_a=w.mean_a, mean_b=w.mean_b, ci95_a=ci_a, ci95_b=ci_b,
+            n_a=w.n_a, n_b=w.n_b, diff=w.diff, diff_ci95=list(w.diff_ci95) if w.diff_ci95 else None,
+            t=w.t, p=w.p, zero_shot_a=robot in ta["zero_shot_robots"],
+            zero_shot_b=robot in tb["zero_shot_robots"], notes=list(w.notes),
+        ))  # fmt: skip
+    return Comparison(ta["id"], tb["id"], rows, notes)
+
+
+def _provenance_notes(a: dict[str, Any], b: dict[str, Any], robots: list[str]) -> list[str]:
+    """What differs between the two runs' tasks and banks besides the method."""
+    ta, tb = a["task"], b["task"]
+    notes = []
+    if ta["id"] != tb["id"]:
+        notes.append(
+            f"different tasks: A {ta['id']}, B {tb['id']} (intended when comparing a shared policy "
+            "with specialists; otherwise compare runs of the same task)"
+        )
+    elif ta["spec_hash"] and tb["spec_hash"] and ta["spec_hash"] != tb["spec_hash"]:
+        notes.append(
+            f"same task id, different task definitions: spec hash A {ta['spec_hash']}, "
+            f"B {tb['spec_hash']} (another getup-bench version or a modified spec)"
+        )
     if (ta["semantics"], ta["assets"]) != (tb["semantics"], tb["assets"]):
         notes.append(
             f"different environment semantics/assets: A {ta['semantics']}/{ta['assets']}, "
@@ -57,20 +92,14 @@ def compare_results(a: dict[str, Any], b: dict[str, Any]) -> Comparison:
     for name, res in (("A", a), ("B", b)):
         if "reported" in res:
             notes.append(f"{name} is a reported (paper) row that ran on the upstream environment")
-    for robot in common:
-        if a["banks"].get(robot) and b["banks"].get(robot) and a["banks"][robot] != b["banks"][robot]:
-            notes.append(f"{robot}: the results used different evaluation banks")
-    rows = []
-    for robot in common:
-        w = welch(seed_rates(a, robot), seed_rates(b, robot))
-        sa, sb = a["summary"].get(robot, {}), b["summary"].get(robot, {})
-        rows.append(RobotComparison(
-            robot=robot, mean_a=w.mean_a, mean_b=w.mean_b, ci95_a=sa.get("ci95"), ci95_b=sb.get("ci95"),
-            n_a=w.n_a, n_b=w.n_b, diff=w.diff, diff_ci95=list(w.diff_ci95) if w.diff_ci95 else None,
-            t=w.t, p=w.p, zero_shot_a=robot in ta["zero_shot_robots"],
-            zero_shot_b=robot in tb["zero_shot_robots"], notes=list(w.notes),
-        ))  # fmt: skip
-    return Comparison(ta["id"], tb["id"], rows, notes)
+    reported = "reported" in a or "reported" in b
+    for robot in robots:
+        ha, hb = a["banks"].get(robot), b["banks"].get(robot)
+        if ha and hb and ha != hb:
+            notes.append(f"{robot}: the results used different evaluation banks ({ha} vs {hb})")
+        elif not reported and not (ha and hb):
+            notes.append(f"{robot}: a result records no evaluation bank hash; same bank not verified")
+    return notes
 
 
 def _pct(v: float | None, signed: bool = False) -> str:

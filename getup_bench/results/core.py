@@ -16,6 +16,7 @@ import json
 import math
 import os
 import platform
+import statistics
 import subprocess
 from collections.abc import Mapping
 from importlib import metadata
@@ -89,6 +90,8 @@ def consistency_errors(obj: Mapping[str, Any]) -> list[str]:
                     f"{where}/success_rate: {r['success_rate']} != successes/episodes "
                     f"= {r['successes']}/{r['episodes']} (rates are fractions 0..1)"
                 )
+    for robot in sorted(robots - set(obj["summary"])):
+        errors.append(f"summary: no row for {robot!r}, which seeds have results for")
     for robot, row in obj["summary"].items():
         if robot not in robots:
             errors.append(f"summary/{robot}: no seed has results for {robot!r}")
@@ -98,6 +101,8 @@ def consistency_errors(obj: Mapping[str, Any]) -> list[str]:
             errors.append(f"summary/{robot}/n_seeds: {row['n_seeds']} but {len(rates)} seeds have {robot}")
         elif abs(row["mean"] - sum(rates) / len(rates)) > _RATE_TOL:
             errors.append(f"summary/{robot}/mean: {row['mean']} is not the mean of the per-seed rates")
+        elif len(rates) > 1 and (row["sd"] is None or abs(row["sd"] - statistics.stdev(rates)) > _RATE_TOL):
+            errors.append(f"summary/{robot}/sd: {row['sd']} is not the SD (ddof=1) of the per-seed rates")
         if row["zero_shot"] != (robot in task["zero_shot_robots"]):
             errors.append(f"summary/{robot}/zero_shot: disagrees with task/zero_shot_robots")
     return errors
@@ -110,12 +115,24 @@ def validate_result(obj: Any) -> None:
             f"unsupported result schema_version {obj['schema_version']!r}: "
             f"this getup-bench reads version {SCHEMA_VERSION}"
         )
-    errors = schema_errors(obj)
+    errors = [f"{path}: {value} is not a finite number" for path, value in _nonfinite(obj)]
+    errors += schema_errors(obj)
     if not errors:
         errors = consistency_errors(obj)
     if errors:
         shown = errors[:25] + ([f"... and {len(errors) - 25} more"] if len(errors) > 25 else [])
         raise ResultError("invalid result:\n  - " + "\n  - ".join(shown))
+
+
+def _nonfinite(obj: Any, path: str = "") -> list[tuple[str, float]]:
+    """(path, value) of every NaN or infinite number (JSON Schema bounds do not reject them)."""
+    if isinstance(obj, float):
+        return [] if math.isfinite(obj) else [(path or "(top level)", obj)]
+    if isinstance(obj, Mapping):
+        return [hit for k, v in obj.items() for hit in _nonfinite(v, f"{path}/{k}" if path else str(k))]
+    if isinstance(obj, list | tuple):
+        return [hit for i, v in enumerate(obj) for hit in _nonfinite(v, f"{path}/{i}" if path else str(i))]
+    return []
 
 
 def seed_rates(obj: Mapping[str, Any], robot: str) -> list[float]:
