@@ -160,6 +160,18 @@ def test_banks_rebuild_bit_identically_and_splits_are_disjoint():
     assert again.hash == a.hash
 
 
+def test_bank_cache_key_covers_what_the_generator_reads_from_the_robot():
+    import copy
+
+    from getup_bench.eval.banks import bank_path
+
+    robot = robot_lib.builtin("bez3")
+    changed = copy.copy(robot)
+    changed.pitch_ctrlrange = robot.pitch_ctrlrange * 0.5  # same compiled model, other target ranges
+    assert changed.model_hash == robot.model_hash
+    assert bank_path(changed, "eval", 0, 100) != bank_path(robot, "eval", 0, 100)
+
+
 def test_bank_states_are_fallen_not_standing():
     robot = robot_lib.builtin("sigmaban")
     bank = generate_bank(robot, 48, seed=3)

@@ -268,3 +268,15 @@ def test_sampled_stands_and_settles(samples: list[Robot], i: int) -> None:
     assert _self_contacts(m, d) == []
     _check_stands(robot)
     _check_settles(robot, seed=i, seconds=5.0)  # random blends may balance on a limb a while before tipping
+
+
+@pytest.mark.parametrize("name", ["bez3", "wolfgang"])
+def test_targets_are_clipped_to_the_ctrlrange_even_where_mujoco_does_not_enforce_it(name: str) -> None:
+    # bez3's servos are ctrllimited="false" yet carry ranges, which upstream clips to (uhg-spec §3, §13)
+    robot = builtin(name)
+    left = robot.pitch_actuators[0]
+    np.testing.assert_array_equal(robot.pitch_ctrlrange, robot.model.actuator_ctrlrange[left])
+    if name == "bez3":
+        assert not robot.model.actuator_ctrllimited[left].any()
+        knee = np.degrees(robot.pitch_ctrlrange[PITCH_DOFS.index("knee")])
+        np.testing.assert_allclose(knee, [-19.48, 68.75], atol=0.01)

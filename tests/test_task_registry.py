@@ -312,6 +312,11 @@ class _Break(gym.Wrapper):
             obs = obs + np.float32(self.rng.normal() * 1e-6)
         return obs, rew, term, trunc, info
 
+    def reset(self, *, seed=None, options=None):
+        if self.how == "ignore_seed" and seed is not None:
+            seed = 1234
+        return self.env.reset(seed=seed, options=options)
+
 
 @pytest.fixture(scope="module")
 def bez2_env():
@@ -329,6 +334,7 @@ def bez2_env():
         ("nan_ok", "NaN action must raise"),
         ("noisy", "same seed"),
         ("limit50", "truncated at step 50"),
+        ("ignore_seed", "ignores the seed"),
     ],
 )
 def test_api_test_catches(bez2_env, how, match):
@@ -351,3 +357,58 @@ def test_vector_api_test_catches_missing_final_obs():
             vector_api_test(_NoFinalObs(venv), num_steps=110)
     finally:
         venv.close()
+
+
+class _FreshAsFinal(gym.vector.VectorWrapper):
+    """Reports the new episode's first observation as final_obs."""
+
+    def step(self, actions):
+        obs, rew, term, trunc, infos = self.env.step(actions)
+        if "final_obs" in infos:
+            infos["final_obs"] = np.asarray(obs).copy()
+        return obs, rew, term, trunc, infos
+
+
+def test_vector_api_test_catches_fresh_obs_reported_as_final():
+    venv = GetUpVectorEnv("GetUp-Bez2-v0", num_envs=2, train_bank_size=TINY)
+    try:
+        with pytest.raises(APITestError, match="final_obs must be the ended episode's last observation"):
+            vector_api_test(_FreshAsFinal(venv), num_steps=110)
+    finally:
+        venv.close()
+
+
+def test_each_env_owns_its_spaces():
+    a, b = GetUpEnv("GetUp-Bez2-v0", train_bank_size=TINY), GetUpEnv("GetUp-Bez2-v0", train_bank_size=TINY)
+    venv = GetUpVectorEnv("GetUp-Bez2-v0", num_envs=2, train_bank_size=TINY)
+    try:
+        assert a.action_space is not b.action_space and a.action_space is not venv.single_action_space
+        assert a.action_space == b.action_space == venv.single_action_space
+        b.action_space.seed(0)
+        expected = b.action_space.sample()
+        b.action_space.seed(0)
+        a.action_space.seed(1)
+        a.action_space.sample()
+        assert np.array_equal(b.action_space.sample(), expected)  # a's sampling leaves b's stream alone
+    finally:
+        for env in (a, b, venv):
+            env.close()
+
+
+def test_vector_env_contract_errors_and_robot_option():
+    venv = GetUpVectorEnv("GetUp-LOO-Wolfgang-v0", num_envs=3, train_bank_size=TINY)
+    try:
+        with pytest.raises(gym.error.ResetNeeded):
+            venv.step(np.zeros((3, 5)))
+        _, info = venv.reset(seed=0, options={"robot": "bez1"})
+        assert list(info["robot"]) == ["bez1"] * 3
+        with pytest.raises(ValueError, match="not one of this env's robots"):
+            venv.reset(options={"robot": "wolfgang"})  # the held-out robot is not a training robot
+        with pytest.raises(ValueError, match=r"unknown reset options \['reset_mask'\]"):
+            venv.reset(options={"reset_mask": np.ones(3, bool)})
+    finally:
+        venv.close()
+    with pytest.raises(ValueError, match="does not render"):
+        gym.make_vec("GetUp-Bez2-v0", num_envs=2, render_mode="rgb_array")
+    with pytest.raises(ValueError, match="render_mode='human' is not supported"):
+        GetUpEnv("GetUp-Bez2-v0", render_mode="human")

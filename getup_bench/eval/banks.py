@@ -228,20 +228,26 @@ def generator_fingerprint() -> str:
     """Hash of the generator code, its constants and the MuJoCo version: part of the cache key,
     so a cached bank is never reused after either changed (a rebuilt bank that comes out the
     same keeps its content hash)."""
-    parts = [
-        inspect.getsource(f) for f in (_trunk_offset, _candidates, _lowest_point, _settle, generate_bank)
-    ]
+    code = (_rng, _trunk_offset, _candidates, _lowest_point, _settle, generate_bank)
+    code += (sem.head_height, sem.in_stand_band, sem.trunk_pitch)  # the filters that keep a state
+    parts = [inspect.getsource(f) for f in code]
     parts += [
         repr((DROP_HEIGHT, SETTLE_STEPS, STANDING_P, CROUCH_RAD, STANDING_CLEARANCE)),
+        repr((sem.V0.terminate_pitch, sem.V0.success_band, sem.V0.below_feet_sentinel)),
         mujoco.__version__,
     ]
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:8]
 
 
+def _robot_key(robot: Robot) -> str:
+    """The robot's compiled model plus what the Python side derives from it for the generator
+    (target ranges, nominal pose and height), so a change in either builds a new bank."""
+    derived = np.concatenate([robot.pitch_ctrlrange.ravel(), robot.nominal_qpos, [robot.nominal_head_height]])
+    return f"{robot.model_hash}-r{hashlib.sha256(derived.tobytes()).hexdigest()[:6]}"
+
+
 def bank_path(robot: Robot, split: str, seed: int, size: int, generator: str = EVAL_GENERATOR):
-    name = (
-        f"{robot.name}-{robot.model_hash}-{generator}-g{generator_fingerprint()}-{split}-s{seed}-n{size}.npz"
-    )
+    name = f"{robot.name}-{_robot_key(robot)}-{generator}-g{generator_fingerprint()}-{split}-s{seed}-n{size}.npz"
     return cache_dir("banks") / name
 
 

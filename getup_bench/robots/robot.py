@@ -161,9 +161,12 @@ class Robot:
         self.pitch_qpos = m.jnt_qposadr[joints]
         self.pitch_dofs = m.jnt_dofadr[joints]
         left = self.pitch_actuators[0]
+        # Upstream clips the targets to the ctrlrange attribute whether or not MuJoCo enforces it
+        # (bez3's servos are ctrllimited="false" but carry ranges: uhg-spec §3 step 3, §13). Only
+        # an unlimited actuator without a range gets the joint's action range, ±pi.
         rng = m.actuator_ctrlrange[left].copy()
-        unlimited = m.actuator_ctrllimited[left] == 0
-        rng[unlimited] = (-np.pi, np.pi)  # unlimited servos (bez3): the action range of the joint
+        no_range = (m.actuator_ctrllimited[left] == 0) & (rng[:, 0] >= rng[:, 1])
+        rng[no_range] = (-np.pi, np.pi)
         self.pitch_ctrlrange = rng
         sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "gb_trunk_quat")
         if sid < 0:

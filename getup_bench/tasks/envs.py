@@ -25,8 +25,15 @@ from getup_bench.tasks.core import GetUpCore, _to_np
 from getup_bench.tasks.registry import get_spec
 from getup_bench.tasks.spec import NO_RANDOMIZATION, DomainRandomization, TaskSpec
 
-OBSERVATION_SPACE = gym.spaces.Box(-np.inf, np.inf, shape=(sem.OBS_DIM,), dtype=np.float32)
-ACTION_SPACE = gym.spaces.Box(-2 * math.pi, 2 * math.pi, shape=(sem.ACT_DIM,), dtype=np.float32)
+
+def observation_space() -> gym.spaces.Box:
+    """A new observation space (each env owns its spaces, and so their samplers' seeds)."""
+    return gym.spaces.Box(-np.inf, np.inf, shape=(sem.OBS_DIM,), dtype=np.float32)
+
+
+def action_space() -> gym.spaces.Box:
+    """A new action space: pitch velocities in rad/s."""
+    return gym.spaces.Box(-2 * math.pi, 2 * math.pi, shape=(sem.ACT_DIM,), dtype=np.float32)
 
 
 def resolve_spec(task: str | TaskSpec, assets: str | None = None) -> TaskSpec:
@@ -143,6 +150,13 @@ def _explicit_state(core: GetUpCore, state: dict, robot: str | None):
     return r, qpos, ctrl
 
 
+def _robot_index(core: GetUpCore, name: str) -> int:
+    names = list(core.robot_names)
+    if name not in names:
+        raise ValueError(f"options['robot']={name!r} is not one of this env's robots {names}")
+    return names.index(name)
+
+
 class GetUpEnv(gym.Env):
     """One get-up episode at a time (Gymnasium API). Episodes end by termination or after 5 s."""
 
@@ -151,10 +165,15 @@ class GetUpEnv(gym.Env):
     def __init__(
         self, task_id: str | TaskSpec = "GetUp-Wolfgang-v0", render_mode: str | None = None, **kwargs
     ):
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(
+                f"render_mode={render_mode!r} is not supported: use 'rgb_array' (frames as arrays) "
+                "or `getup-bench eval --video out.mp4` for a video"
+            )
         self.spec_task, self.core = make_core(task_id, 1, **kwargs)
         self.task_id = self.spec_task.id
-        self.observation_space = OBSERVATION_SPACE
-        self.action_space = ACTION_SPACE
+        self.observation_space = observation_space()
+        self.action_space = action_space()
         self.render_mode = render_mode
         self._started = False
 
@@ -167,10 +186,7 @@ class GetUpEnv(gym.Env):
             r, qpos, ctrl = _explicit_state(self.core, options["state"], options.get("robot"))
             obs = self.core.reset([0], robots=[r], qpos=[qpos], ctrl=[ctrl])
         elif options.get("robot") is not None:
-            names = list(self.core.robot_names)
-            if options["robot"] not in names:
-                raise ValueError(f"options['robot']={options['robot']!r} is not one of {names}")
-            obs = self.core.reset([0], robots=[names.index(options["robot"])])
+            obs = self.core.reset([0], robots=[_robot_index(self.core, options["robot"])])
         else:
             obs = self.core.reset([0])
         self._started = True
@@ -218,29 +234,46 @@ class GetUpVectorEnv(VectorEnv):
         task_id: str | TaskSpec = "GetUp-Wolfgang-v0",
         num_envs: int = 16,
         max_episode_steps: int | None = None,
+        render_mode: str | None = None,
         **kwargs,
     ):
         if max_episode_steps not in (None, sem.V0.max_steps):  # make_vec passes the registered 100
             raise ValueError(f"episodes last {sem.V0.max_steps} steps in v0, got {max_episode_steps}")
+        if render_mode is not None:
+            raise ValueError(
+                f"the batched env does not render (render_mode={render_mode!r}): use "
+                "gymnasium.make(id, render_mode='rgb_array') or `getup-bench eval --video out.mp4`"
+            )
         self.spec_task, self.core = make_core(task_id, num_envs, **kwargs)
         self.task_id = self.spec_task.id
         self.num_envs = num_envs
-        self.single_observation_space = OBSERVATION_SPACE
-        self.single_action_space = ACTION_SPACE
-        self.observation_space = gym.vector.utils.batch_space(OBSERVATION_SPACE, num_envs)
-        self.action_space = gym.vector.utils.batch_space(ACTION_SPACE, num_envs)
+        self.render_mode = None
+        self.single_observation_space = observation_space()
+        self.single_action_space = action_space()
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
         self._all = np.arange(num_envs)
         self._obs = None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Reset every env. ``options``: ``robot`` (a name: every env on that robot) and/or
+        ``state`` (an explicit start state, see :class:`GetUpEnv`) for all of them."""
         if seed is not None:
             self.core.sampler.seed(seed)
         options = options or {}
+        unknown = sorted(set(options) - {"state", "robot"})
+        if unknown:
+            raise ValueError(
+                f"unknown reset options {unknown}: the vector env takes 'robot' and 'state' and always "
+                "resets every env (finished episodes reset on their own, in the same step)"
+            )
+        n = self.num_envs
         if "state" in options:
             warnings.warn("options['state'] on a vector env resets every env to that state", stacklevel=2)
             r, qpos, ctrl = _explicit_state(self.core, options["state"], options.get("robot"))
-            n = self.num_envs
             obs = self.core.reset(self._all, robots=[r] * n, qpos=[qpos] * n, ctrl=[ctrl] * n)
+        elif options.get("robot") is not None:
+            obs = self.core.reset(self._all, robots=[_robot_index(self.core, options["robot"])] * n)
         else:
             obs = self.core.reset(self._all)
         self._obs = obs
@@ -250,6 +283,8 @@ class GetUpVectorEnv(VectorEnv):
         return self.core.robot_names[_to_np(self.core.backend.env_robot)]
 
     def step(self, actions):
+        if self._obs is None:
+            raise gym.error.ResetNeeded("call reset() before step()")
         res = self.core.step(actions)
         done = res.terminated | res.truncated
         obs = res.obs
@@ -263,6 +298,7 @@ class GetUpVectorEnv(VectorEnv):
             infos["time_to_stand"] = np.where(done_np, _to_np(res.time_to_stand), np.nan)
             infos["_time_to_stand"] = done_np
             infos["unstable"] = _to_np(res.unstable).astype(bool) & done_np
+            infos["_unstable"] = done_np
             ids = np.flatnonzero(done_np)
             fresh = self.core.reset(ids)
             obs = obs.clone() if hasattr(obs, "clone") else obs.copy()

@@ -22,7 +22,7 @@ from gymnasium.vector import AutoresetMode
 from getup_bench.tasks import semantics as sem
 
 MAX_STEPS = sem.V0.max_steps
-EPISODE_END_KEYS = ("is_success", "time_to_stand")
+EPISODE_END_KEYS = ("is_success", "time_to_stand", "unstable")
 
 # Checker warnings that are expected for this task family (unbounded observations, rad/s actions).
 _ALLOWED_WARNINGS = (
@@ -227,7 +227,9 @@ def api_test(env: gym.Env, num_steps: int = 250, seed: int = 0, *, checkers: boo
 
     # Seeded determinism, bit for bit, across an episode boundary.
     steps = MAX_STEPS + 5
-    _expect(_rollout(env, seed, steps) == _rollout(env, seed, steps), "same seed, different trajectory")
+    first = _rollout(env, seed, steps)
+    _expect(first == _rollout(env, seed, steps), "same seed, different trajectory")
+    _expect(first[0] != _rollout(env, seed + 1, 0)[0], "reset(seed) ignores the seed: two seeds, one start")
 
     if checkers:
         _run_checkers(env, sb3=True)
@@ -280,7 +282,8 @@ def vector_api_test(venv: gym.vector.VectorEnv, num_steps: int = 250, seed: int 
     ended = 0
     for t in range(num_steps):
         what = f"step {t}"
-        out = venv.step(venv.action_space.sample())
+        action = venv.action_space.sample()
+        out = venv.step(action)
         _expect(isinstance(out, tuple) and len(out) == 5, f"{what}: step must return a 5-tuple")
         obs, rew, term, trunc, infos = out
         obs = _check_obs(obs, shape, what)
@@ -304,6 +307,11 @@ def vector_api_test(venv: gym.vector.VectorEnv, num_steps: int = 250, seed: int 
                 )
             final = _check_obs(infos["final_obs"], shape, f"{what} final_obs")
             _expect(np.isfinite(final[done]).all(), f"{what}: final_obs has NaN where an episode ended")
+            stable = done & ~_np(infos["unstable"]).astype(bool)  # a blown-up slot's obs is zeros
+            _expect(
+                np.allclose(final[stable, -sem.ACT_DIM :], action[stable], atol=1e-6),
+                f"{what}: final_obs must be the ended episode's last observation (ending with this step's action)",
+            )
             _check_fresh(obs[done], f"{what} (autoreset, SAME_STEP)")
             for i in np.flatnonzero(done):
                 _check_end(_np(infos["is_success"])[i], _np(infos["time_to_stand"])[i], f"{what} env {i}")
@@ -338,4 +346,5 @@ def vector_api_test(venv: gym.vector.VectorEnv, num_steps: int = 250, seed: int 
     steps = MAX_STEPS + 5
     a, b = _vector_rollout(venv, seed, steps), _vector_rollout(venv, seed, steps)
     _expect(a == b, "same seed, different vector trajectory")
+    _expect(a[0] != _vector_rollout(venv, seed + 1, 0)[0], "reset(seed) ignores the seed: two seeds, one start")
     venv.reset(seed=seed)
