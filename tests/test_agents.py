@@ -151,7 +151,11 @@ def test_ppo_reward_scale_and_value_clipping_reach_rsl_rl():
     from getup_bench.tasks.envs import make_core
 
     p = dataclasses.replace(
-        PPOAgent.presets["fast"], gamma=0.998, reward_scale=0.05, use_clipped_value_loss=False, hidden_dims=(8,)
+        PPOAgent.presets["fast"],
+        gamma=0.998,
+        reward_scale=0.05,
+        use_clipped_value_loss=False,
+        hidden_dims=(8,),
     )
     _, core = make_core(TASK, 2, seed=0, train_bank_size=32)
     _, twin = make_core(TASK, 2, seed=0, train_bank_size=32)
@@ -176,7 +180,9 @@ def test_ppo_rnd_curiosity_bonus_is_rsl_rls_and_trains():
     from getup_bench.tasks.envs import make_core
 
     assert PPOAgent.presets["fast"].runner_cfg()["algorithm"]["rnd_cfg"] is None
-    p = dataclasses.replace(PPOAgent.presets["fast"], num_envs=2, num_steps_per_env=8, hidden_dims=(8,), rnd_weight=2.0)
+    p = dataclasses.replace(
+        PPOAgent.presets["fast"], num_envs=2, num_steps_per_env=8, hidden_dims=(8,), rnd_weight=2.0
+    )
     _, core = make_core(TASK, 2, seed=0, train_bank_size=32)
     env = RslRlVecEnv(core, TASK)
     runner = _Runner(env, p.runner_cfg(), log_dir=None, device="cpu")
@@ -347,7 +353,7 @@ def test_run_eval_compare_and_resume(tiny_presets, tmp_path, capsys):
     policy_mtime = (root / "seed-1" / "policy.zip").stat().st_mtime_ns
     assert main([*argv, "--seeds", "1"]) == 0
     assert (root / "seed-1" / "policy.zip").stat().st_mtime_ns == policy_mtime
-    seed1 = load_result(root / "result.json")["seeds"][0]
+    seed1 = next(s for s in load_result(root / "result.json")["seeds"] if s["seed"] == 1)
     assert seed1["env_steps"] >= 160 and seed1["wall_time_s"] is None  # training time was lost
 
     # other settings in the same folder are refused
@@ -469,8 +475,22 @@ def test_set_overrides_are_typed_like_the_preset():
         agent.preset_label("gpu") != agent.preset_label("fast")
         and get_agent("ppo").preset_label(None) == "fast"
     )
-    with pytest.raises(AgentError, match="expected a int"):
+    with pytest.raises(AgentError, match="expected int"):
         agent.set_overrides(["num_envs=1.5"])
+    # checked against the field's annotation, in the chosen preset, before any training
+    assert agent.set_overrides(["time_limit_s=30"]) == {"time_limit_s": 30.0}
+    for pair, match in [
+        ("time_limit_s=abc", r"expected float \| None \(now None\)"),
+        ("hidden_dims=64,abc", r"expected tuple\[int, \.\.\.\]"),
+        ("num_envs=0", "must be at least 1"),
+    ]:
+        with pytest.raises(AgentError, match=match):
+            agent.set_overrides([pair])
+    crossq = get_agent("crossq")
+    assert crossq.set_overrides(["ent_coef=0.1"]) == {"ent_coef": 0.1}  # str | float: a number is a float
+    assert crossq.set_overrides(["ent_coef=auto_0.1"]) == {"ent_coef": "auto_0.1"}
+    with pytest.raises(AgentError, match=r"learning_starts=abc: expected int \(now 2000\)"):
+        crossq.set_overrides(["learning_starts=abc"], "fast")
 
 
 @pytest.mark.slow
@@ -497,3 +517,80 @@ def test_ppo_on_warp_cpu(tiny_presets, tmp_path):
         SPEC, 64, 0, tmp_path, backend="warp", device="cpu", preset="tiny", progress=False, train_bank_size=32
     )
     assert policy(OBS).shape == (7, 5)
+
+
+def test_run_extend_records_budgets_and_never_mixes_them(tiny_presets, tmp_path, capsys):
+    base = ["run", "--agent", "crossq", "--preset", "tiny", "--task", TASK, "--out", str(tmp_path), *QUICK]
+    root = tmp_path / TASK / "crossq-tiny"
+    assert main([*base, "--steps", "160", "--seeds", "0-1"]) == 0
+    assert json.loads((root / "seed-0" / "eval.json").read_text())["steps_budget"] == 160
+    # extend seed 0 only: run.json now says 240, seed 1 is still at 160
+    assert main([*base, "--steps", "240", "--seeds", "0", "--extend"]) == 0
+    capsys.readouterr()
+    assert main([*base, "--steps", "240", "--seeds", "0-1"]) == 2  # no silent mix of 240 and 160
+    assert "seeds 1 in" in (err := capsys.readouterr().err) and "seed 1: 160" in err and "--extend" in err
+    res = load_result(root / "result.json")  # written by the extend: seed 1 left out, and said so
+    assert [s["seed"] for s in res["seeds"]] == [0]
+    # a budget-limited seed (env steps below --steps) counts as done at its budget: no retraining
+    assert (
+        main(["run", "--agent", "zero", "--task", TASK, "--out", str(tmp_path), *QUICK, "--steps", "5"]) == 0
+    )
+    capsys.readouterr()
+    assert (
+        main(
+            [
+                "run",
+                "--agent",
+                "zero",
+                "--task",
+                TASK,
+                "--out",
+                str(tmp_path),
+                *QUICK,
+                "--steps",
+                "5",
+                "--extend",
+            ]
+        )
+        == 0
+    )
+    assert "finished earlier" in capsys.readouterr().err
+
+
+def test_run_result_holds_every_finished_seed_and_recovers_from_kills(tiny_presets, tmp_path, capsys):
+    argv = ["run", "--agent", "crossq", "--preset", "tiny", "--task", TASK, "--out", str(tmp_path), *QUICK]
+    root = tmp_path / TASK / "crossq-tiny"
+    assert main([*argv, "--seeds", "0"]) == 0
+    # killed right after saving seed 1's policy: no ONNX export, no records yet
+    assert main([*argv, "--seeds", "1"]) == 0
+    for name in ("policy.onnx", "eval.json", "train.json"):
+        (root / "seed-1" / name).unlink()
+    (root / "seed-1" / ".checkpoint.zip.abc123.tmp").write_bytes(b"half")
+    capsys.readouterr()
+    assert main([*argv, "--seeds", "1"]) == 0
+    assert (root / "seed-1" / "policy.onnx").exists()
+    assert "seeds 0: finished earlier (not in --seeds), included" in capsys.readouterr().err
+    res = load_result(root / "result.json")
+    assert [s["seed"] for s in res["seeds"]] == [0, 1]
+    assert res["seeds"][1]["policy_path"] == "seed-1/policy.onnx"
+    # a damaged eval.json is named, with the fix
+    (root / "seed-0" / "eval.json").write_text('{"seed": 0')
+    assert main([*argv, "--seeds", "0"]) == 2
+    assert "seed-0/eval.json is unreadable" in (err := capsys.readouterr().err) and "delete it" in err
+
+
+def test_run_refuses_bad_devices_and_outputs_before_writing_anything(tiny_presets, tmp_path, capsys):
+    argv = ["run", "--agent", "crossq", "--preset", "tiny", "--task", TASK, *QUICK]
+    assert main([*argv, "--out", str(tmp_path), "--device", "cdua"]) == 2
+    assert "use cpu, cuda or cuda:N" in capsys.readouterr().err and not any(tmp_path.iterdir())
+    (tmp_path / "afile").write_text("")
+    assert main([*argv, "--out", str(tmp_path / "afile")]) == 2
+    assert "cannot create the run folder" in capsys.readouterr().err
+    # an attempt that failed before any seed trained does not lock its folder
+    root = tmp_path / "o" / TASK / "crossq-tiny"
+    root.mkdir(parents=True)
+    (root / "run.json").write_text(json.dumps({"agent": "crossq", "steps": 1, "device": "cuda"}))
+    assert main([*argv, "--out", str(tmp_path / "o")]) == 0
+    assert json.loads((root / "run.json").read_text())["device"] == "cpu"
+    assert main([*argv, "--out", str(tmp_path / "o"), "--seeds", "0-1000000000"]) == 2
+    assert "at most 1000 seeds" in capsys.readouterr().err

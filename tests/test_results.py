@@ -183,7 +183,9 @@ def test_compare_notes_what_differs_besides_the_method():
     assert compare_results(a, b).robots[0].ci95_b == [0.1, 0.1]
     other = copy.deepcopy(a)
     other["task"]["id"] = "GetUp-All-v0"
-    assert "different tasks: A GetUp-LOO-Wolfgang-v0, B GetUp-All-v0" in "\n".join(compare_results(a, other).notes)
+    assert "different tasks: A GetUp-LOO-Wolfgang-v0, B GetUp-All-v0" in "\n".join(
+        compare_results(a, other).notes
+    )
 
 
 def test_load_rejects_truncated_and_oversized(tmp_path):

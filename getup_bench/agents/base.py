@@ -17,6 +17,9 @@ import importlib
 import io
 import math
 import os
+import re
+import types
+import typing
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -36,25 +39,87 @@ class AgentError(ValueError):
     """Unknown agent or preset, or options an agent cannot use."""
 
 
-def _typed_like(current: Any, text: str, key: str) -> Any:
-    """``text`` as a Python literal of ``current``'s type (tuples from lists/scalars, int -> float)."""
+# Preset fields that count things: a --set value below 1 is refused before training starts.
+_COUNTS = frozenset({
+    "steps", "num_envs", "batch_size", "buffer_size", "train_freq", "policy_delay", "checkpoint_every",
+    "num_steps_per_env", "num_learning_epochs", "num_mini_batches", "save_interval",
+})  # fmt: skip
+
+
+def _literal(text: str) -> Any:
     try:
-        value = ast.literal_eval(text)
+        return ast.literal_eval(text)
     except (ValueError, SyntaxError):
-        value = text  # a bare word: a string
-    if isinstance(current, bool) or current is None:
-        ok = current is None or isinstance(value, bool)
-    elif isinstance(current, tuple):
-        value = tuple(value) if isinstance(value, list | tuple) else (value,)
-        ok = True
-    elif isinstance(current, float):
+        return text  # a bare word: a string
+
+
+def _as_type(value: Any, hint: Any) -> tuple[bool, Any]:
+    """(ok, value converted to ``hint``): bool/int/float/str, ``X | Y`` unions, ``tuple[X, ...]``."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if hint is Any:
+        return True, value
+    if hint is type(None):
+        return value is None, value
+    if origin in (typing.Union, types.UnionType):
+        for arg in sorted(args, key=lambda a: a is str):  # "0.1" is a float before it is a string
+            ok, converted = _as_type(value, arg)
+            if ok:
+                return True, converted
+        return False, value
+    if origin is tuple:
+        items = tuple(value) if isinstance(value, list | tuple) else (value,)
+        item_types = [args[0]] * len(items) if len(args) == 2 and args[1] is Ellipsis else list(args)
+        if len(item_types) != len(items):
+            return False, value
+        converted = [_as_type(v, t) for v, t in zip(items, item_types, strict=True)]
+        return all(ok for ok, _ in converted), tuple(v for _, v in converted)
+    if hint is bool:
+        return isinstance(value, bool), value
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool), value
+    if hint is float:
         ok = isinstance(value, int | float) and not isinstance(value, bool)
-        value = float(value) if ok else value
-    else:
-        ok = isinstance(value, type(current)) and not isinstance(value, bool)
+        return ok, float(value) if ok else value
+    if hint is str:
+        return isinstance(value, str), value
+    return isinstance(value, hint), value
+
+
+def _type_name(hint: Any) -> str:
+    if typing.get_origin(hint) is None and hasattr(hint, "__name__"):
+        return hint.__name__
+    return str(hint).replace("typing.", "")
+
+
+def _typed_field(preset: Any, key: str, text: str) -> Any:
+    """``text`` as a Python literal of the preset field's annotated type."""
+    hint = typing.get_type_hints(type(preset))[key]
+    ok, value = _as_type(_literal(text), hint)
+    current = getattr(preset, key)
     if not ok:
-        raise AgentError(f"--set {key}={text}: expected a {type(current).__name__} (now {current!r})")
+        raise AgentError(f"--set {key}={text}: expected {_type_name(hint)} (now {current!r})")
+    if key in _COUNTS and isinstance(value, int) and value < 1:
+        raise AgentError(f"--set {key}={text}: must be at least 1 (now {current!r})")
     return value
+
+
+def check_device(device: str) -> None:
+    """Refuse a device string torch cannot use here, naming the fix."""
+    if not re.fullmatch(r"cpu|cuda(:\d+)?", device):
+        raise AgentError(f"--device {device!r}: use cpu, cuda or cuda:N")
+    if device != "cpu":
+        import torch
+
+        if not torch.cuda.is_available():
+            raise AgentError(
+                f"--device {device}: torch {torch.__version__} sees no CUDA GPU here; use --device cpu "
+                "(or run on a GPU machine with a CUDA build of torch)"
+            )
+        index = int(device.partition(":")[2] or 0)
+        if index >= torch.cuda.device_count():
+            raise AgentError(
+                f"--device {device}: this machine has {torch.cuda.device_count()} CUDA device(s)"
+            )
 
 
 class Policy(abc.ABC):
@@ -107,10 +172,10 @@ class Agent(abc.ABC):
             dataclasses.replace(p, **self.overrides) if self.overrides and dataclasses.is_dataclass(p) else p
         )
 
-    def set_overrides(self, pairs: Sequence[str]) -> dict[str, Any]:
-        """Apply ``KEY=VALUE`` hyperparameter changes (values parsed as Python literals, typed
-        like the preset's field) to every preset; returns the parsed changes."""
-        base = self.presets[self.default_preset]
+    def set_overrides(self, pairs: Sequence[str], preset: str | None = None) -> dict[str, Any]:
+        """Apply ``KEY=VALUE`` hyperparameter changes (values parsed as Python literals, checked
+        against the field's type annotation) to every preset; returns the parsed changes."""
+        base = self.presets[preset or self.default_preset]
         if pairs and not dataclasses.is_dataclass(base):
             raise AgentError(f"agent {self.name!r} has no hyperparameters to --set")
         fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)} if pairs else {}
@@ -127,7 +192,7 @@ class Agent(abc.ABC):
                     f"--set {key}: {self.name} has no hyperparameter {key!r}.{hint} "
                     f"Known: {', '.join(sorted(fields))}"
                 )
-            parsed[key] = _typed_like(fields[key], text.strip(), key)
+            parsed[key] = _typed_field(base, key, text.strip())
         self.overrides = parsed
         return parsed
 
@@ -156,11 +221,13 @@ class Agent(abc.ABC):
         return backend
 
     def resolve_device(self, preset: str | None, backend: str, device: str | None) -> str:
-        """``device``, else the preset's where it runs on the preset's backend, else ``"cpu"``."""
+        """``device``, else the preset's where it runs on the preset's backend, else ``"cpu"``;
+        checked to exist here, so that a run is refused before anything is written."""
         p = self.preset(preset)
-        if device:
-            return device
-        return getattr(p, "device", "cpu") if backend == getattr(p, "backend", "mujoco") else "cpu"
+        if not device:
+            device = getattr(p, "device", "cpu") if backend == getattr(p, "backend", "mujoco") else "cpu"
+        check_device(device)
+        return device
 
     def check_backend(self, backend: str) -> None:
         if backend not in self.backends:

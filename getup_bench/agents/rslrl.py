@@ -306,6 +306,12 @@ class PPOAgent(Agent):
         ),
     }
 
+    def resolve_device(self, preset: str | None, backend: str, device: str | None) -> str:
+        device = super().resolve_device(preset, backend, device)
+        if backend == "mujoco" and device != "cpu":
+            raise AgentError("the mujoco backend steps on the CPU; use --backend warp for --device cuda")
+        return device
+
     def hyperparameters(self, preset: str | None, num_envs: int | None = None) -> dict[str, Any]:
         hp = super().hyperparameters(preset, num_envs)
         p = self.preset(preset)

@@ -33,6 +33,7 @@ from getup_bench.tasks.registry import get_spec
 from getup_bench.tasks.spec import TaskSpec
 
 EVAL_EPISODES = 100  # per robot: the whole v0 evaluation bank
+MAX_SEEDS = 1000
 
 
 class RunError(ValueError):
@@ -50,6 +51,8 @@ def parse_seeds(text: str) -> tuple[int, ...]:
         lo, hi = int(m.group(1)), int(m.group(2) or m.group(1))
         if hi < lo:
             raise RunError(f"bad --seeds range {part!r}: the end is below the start")
+        if hi - lo >= MAX_SEEDS or len(seeds) >= MAX_SEEDS:
+            raise RunError(f"bad --seeds {text!r}: at most {MAX_SEEDS} seeds in one run")
         seeds.update(range(lo, hi + 1))
     return tuple(sorted(seeds))
 
@@ -114,10 +117,13 @@ def _check_settings(root: Path, settings: dict, extend: bool = False) -> None:
     if not path.exists():
         atomic_write_json(path, settings)
         return
-    before = json.loads(path.read_text())
+    before = read_record(path, "remove it (it only holds the run's settings) if no seed has trained yet")
     # hyperparameters are compared as JSON (tuples become lists)
     now = json.loads(json.dumps(settings))
     diff = sorted(k for k in set(before) | set(now) if before.get(k) != now.get(k))
+    if diff and not _has_trained(root):  # an earlier attempt failed before any seed trained
+        atomic_write_json(path, settings)
+        return
     if extend:
         if others := [k for k in diff if k != "steps"]:
             raise RunError(f"--extend only raises --steps of the run in {root}; {', '.join(others)} differ")
@@ -127,26 +133,73 @@ def _check_settings(root: Path, settings: dict, extend: bool = False) -> None:
             atomic_write_json(path, settings)
         return
     if diff:
-        hint = " or add --extend to train its seeds further" if diff == ["steps"] else ""
+        hint = ""
+        if diff == ["steps"]:
+            hint = (
+                " or add --extend to train its seeds further"
+                if now["steps"] > before["steps"]
+                else f" (its seeds trained for {before['steps']} steps; --extend only raises that)"
+            )
+        shown = "; ".join(f"{k}: {_short(before.get(k))} -> {_short(now.get(k))}" for k in diff)
         raise RunError(
-            f"{root} holds a run with other settings ({', '.join(diff)} differ); "
-            f"use another --out, remove that folder{hint}"
+            f"{root} holds a run with other settings ({shown}); use another --out, remove that folder{hint}"
         )
 
 
-def _reopen_seed(sd: Path, steps: int) -> int | None:
-    """Move a seed's evaluation and final policy, trained for fewer than ``steps``, to
-    ``sd/at-<n>-steps/`` (kept, not deleted) so that training resumes from its checkpoint."""
-    ev = json.loads((sd / "eval.json").read_text())
-    done = int(ev["env_steps"])
-    if done >= steps:
+def _short(value: Any, limit: int = 80) -> str:
+    text = json.dumps(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+# Files that show a seed has trained (policies, records, SB3 and rsl-rl checkpoints).
+_TRAINED_GLOBS = ("eval.json", "train.json", "policy.*", "checkpoint*", "model_*.pt", "at-*-steps")
+
+
+def _has_trained(root: Path) -> bool:
+    return any(next(sd.glob(g), None) for sd in root.glob("seed-*") for g in _TRAINED_GLOBS)
+
+
+def read_record(path: Path, fix: str) -> dict:
+    """A JSON record of the run folder, or a RunError naming the file and ``fix``."""
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise RunError(f"{path} is unreadable ({exc}); {fix}") from None
+    if not isinstance(record, dict):
+        raise RunError(f"{path} is not a JSON object; {fix}")
+    return record
+
+
+_EVAL_FIX = "delete it and run again: the seed's saved policy is evaluated again"
+
+
+def read_eval(path: Path) -> dict:
+    """A seed's eval.json (RunError naming the file when it is damaged)."""
+    ev = read_record(path, _EVAL_FIX)
+    missing = [k for k in ("seed", "env_steps", "per_robot") if k not in ev]
+    if missing:
+        raise RunError(f"{path} lacks {', '.join(missing)}; {_EVAL_FIX}")
+    return ev
+
+
+def trained_budget(record: dict) -> int:
+    """The --steps a seed was trained for (records from before budgets were kept: its env steps)."""
+    return int(record.get("steps_budget", record["env_steps"]))
+
+
+def _reopen_seed(sd: Path, ev: dict, steps: int) -> int | None:
+    """Move a seed's evaluation and final policy, trained for a budget below ``steps``, to
+    ``sd/at-<n>-steps/`` (kept, not deleted) so that training resumes from its checkpoint.
+    ``eval.json`` moves last: a kill in between leaves the seed finished, to be reopened again."""
+    budget = trained_budget(ev)
+    if budget >= steps:
         return None
-    keep = sd / f"at-{done}-steps"
+    keep = sd / f"at-{budget}-steps"
     keep.mkdir(exist_ok=True)
-    for f in ["eval.json", "train.json", *(p.name for p in sd.glob("policy.*"))]:
+    for f in ["train.json", *(p.name for p in sd.glob("policy.*")), "eval.json"]:
         if (sd / f).exists():
             os.replace(sd / f, keep / f)
-    return done
+    return budget
 
 
 def train_seed(
@@ -156,15 +209,26 @@ def train_seed(
     policy_file = sd / f"policy{agent.policy_class.suffix}"
     train_file = sd / "train.json"
     if policy_file.exists():  # trained earlier, killed before its evaluation finished
-        policy = agent.policy_class.load(policy_file)
+        try:
+            policy = agent.policy_class.load(policy_file)
+        except Exception as exc:  # noqa: BLE001 - any unreadable policy file gets the same advice
+            raise RunError(
+                f"{policy_file} cannot be loaded ({exc}); delete it to train seed {seed} again"
+            ) from None
+        _export_onnx(policy, sd)  # a kill right after saving the policy left no ONNX export
         if train_file.exists():
-            return policy, json.loads(train_file.read_text())
+            return policy, read_record(
+                train_file, f"delete it and {policy_file.name} to train the seed again"
+            )
         record = {
             "env_steps": policy.env_steps if policy.env_steps is not None else steps,
+            "steps_budget": steps,
             "train_wall_time_s": None,
         }
         atomic_write_json(train_file, record)
         return policy, record
+    for stale in sd.glob(".*.tmp"):  # half-written files of a killed earlier attempt
+        stale.unlink(missing_ok=True)
     t0 = time.time()
     policy = agent.train(
         spec,
@@ -180,14 +244,20 @@ def train_seed(
         train_bank_size=cfg.train_bank_size,
     )
     policy.save(policy_file)
-    with contextlib.suppress(AgentError):  # e.g. the random baseline has no ONNX form
-        policy.export_onnx(sd / "policy.onnx")
+    _export_onnx(policy, sd)
     record = {
         "env_steps": policy.env_steps if policy.env_steps is not None else steps,
+        "steps_budget": steps,
         "train_wall_time_s": time.time() - t0,
     }
     atomic_write_json(train_file, record)
     return policy, record
+
+
+def _export_onnx(policy: Policy, sd: Path) -> None:
+    if not (sd / "policy.onnx").exists():
+        with contextlib.suppress(AgentError):  # e.g. the random baseline has no ONNX form
+            policy.export_onnx(sd / "policy.onnx")
 
 
 def evaluate_seed(policy: Policy, spec: TaskSpec, seed: int, train: dict, episodes: int | None) -> dict:
@@ -198,6 +268,7 @@ def evaluate_seed(policy: Policy, spec: TaskSpec, seed: int, train: dict, episod
     return {
         "seed": seed,
         "env_steps": int(train["env_steps"]),
+        "steps_budget": int(train.get("steps_budget", train["env_steps"])),
         "train_wall_time_s": train_wall,
         "eval_wall_time_s": eval_wall,
         "wall_time_s": None if train_wall is None else float(train_wall) + eval_wall,
@@ -279,12 +350,41 @@ def evaluated_banks(spec: TaskSpec, evals: Sequence[dict], root: Path | None = N
     return banks
 
 
-def _check_finished_banks(spec: TaskSpec, root: Path, seeds: Sequence[int]) -> None:
+def _finished_seeds(root: Path) -> dict[int, dict]:
+    """``{seed: eval.json record}`` of every evaluated seed in the run folder."""
+    found = {}
+    for path in root.glob("seed-*/eval.json"):
+        name = path.parent.name.removeprefix("seed-")
+        if name.isdigit():
+            found[int(name)] = read_eval(path)
+    return found
+
+
+def _seed_list(seeds: Sequence[int]) -> str:
+    return ",".join(map(str, seeds))
+
+
+def _check_budgets(root: Path, finished: dict[int, dict], seeds: Sequence[int], steps: int, extend: bool):
+    """Without --extend, a finished seed of this command must have trained for ``steps``."""
+    if extend:
+        return
+    short = sorted(k for k in seeds if k in finished and trained_budget(finished[k]) != steps)
+    if short:
+        budgets = ", ".join(f"seed {k}: {trained_budget(finished[k])}" for k in short)
+        raise RunError(
+            f"seeds {_seed_list(short)} in {root} trained for another budget than --steps {steps} "
+            f"({budgets}); add --extend to train them on to {steps} steps"
+        )
+
+
+def _check_finished_banks(
+    spec: TaskSpec, root: Path, seeds: Sequence[int], finished: dict[int, dict]
+) -> None:
     """Refuse before training when finished seeds used another bank than new seeds would."""
-    finished = [json.loads(f.read_text()) for k in seeds if (f := root / f"seed-{k}" / "eval.json").exists()]
-    if finished and len(finished) < len(seeds):
+    if finished and any(k not in finished for k in seeds):
         rows = {r: {"bank_hash": h} for r, h in bank_hashes(spec).items()}
-        evaluated_banks(spec, [*finished, {"seed": "<new seeds>", "per_robot": rows}], root)
+        done = [finished[k] for k in sorted(finished)]
+        evaluated_banks(spec, [*done, {"seed": "<new seeds>", "per_robot": rows}], root)
 
 
 def run(cfg: RunConfig, log=print) -> dict:
@@ -292,7 +392,7 @@ def run(cfg: RunConfig, log=print) -> dict:
     agent = get_agent(cfg.agent)
     preset = cfg.preset or agent.default_preset
     agent.preset(preset)  # unknown preset -> AgentError
-    agent.set_overrides(cfg.overrides)
+    agent.set_overrides(cfg.overrides, preset)
     if not agent.trainable and agent.name == "onnx":
         raise AgentError("the onnx agent does not train; use `getup-bench eval --policy FILE.onnx --task ID`")
     spec = get_spec(cfg.task)
@@ -304,21 +404,27 @@ def run(cfg: RunConfig, log=print) -> dict:
         raise RunError("no seeds to run")
     settings = _settings(cfg, agent, preset, spec, steps, backend)
     root = run_dir(cfg.out, spec.id, agent.name, settings["preset"])
-    root.mkdir(parents=True, exist_ok=True)
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RunError(f"cannot create the run folder {root} ({exc}); choose another --out") from None
     _check_settings(root, settings, cfg.extend)
+    finished = _finished_seeds(root)
+    _check_budgets(root, finished, cfg.seeds, steps, cfg.extend)
     if not cfg.extend:
-        _check_finished_banks(spec, root, cfg.seeds)
+        _check_finished_banks(spec, root, cfg.seeds, finished)
     started = time.time()
     evals: list[dict] = []
     first_policy: Policy | None = None
     for seed in cfg.seeds:
         sd = root / f"seed-{seed}"
         eval_file = sd / "eval.json"
-        if eval_file.exists() and cfg.extend and (done := _reopen_seed(sd, steps)) is not None:
+        if seed in finished and cfg.extend and (done := _reopen_seed(sd, finished[seed], steps)) is not None:
             log(f"seed {seed}: extending from {done} to {steps} steps (earlier evaluation kept)")
-        if eval_file.exists():
+            del finished[seed]
+        if seed in finished:
             log(f"seed {seed}: finished earlier ({eval_file}), skipping")
-            evals.append(json.loads(eval_file.read_text()))
+            evals.append(finished[seed])
             continue
         sd.mkdir(parents=True, exist_ok=True)
         policy, train = train_seed(agent, cfg, spec, preset, steps, backend, seed, sd)
@@ -333,6 +439,18 @@ def run(cfg: RunConfig, log=print) -> dict:
             f"seed {seed}: {rates} ({ev['env_steps']} steps, train {train_s} s, eval {ev['eval_wall_time_s']:.0f} s)"
         )
         write_result(root / "result.json", _result(cfg, agent, spec, settings, evals, root, started))
+    others = {k: ev for k, ev in _finished_seeds(root).items() if k not in cfg.seeds}
+    if others:  # the result holds every finished seed of the run, not only this command's
+        same = sorted(k for k, ev in others.items() if trained_budget(ev) == steps)
+        evals += [others[k] for k in same]
+        if same:
+            log(f"seeds {_seed_list(same)}: finished earlier (not in --seeds), included in the result")
+        if short := sorted(set(others) - set(same)):
+            log(
+                f"seeds {_seed_list(short)}: trained for fewer than {steps} steps, not in the result "
+                f"(--seeds {_seed_list(short)} --extend trains them on)"
+            )
+        evals.sort(key=lambda ev: ev["seed"])
     result = _result(cfg, agent, spec, settings, evals, root, started)
     write_result(root / "result.json", result)
     if cfg.video is not None:

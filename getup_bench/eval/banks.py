@@ -247,7 +247,9 @@ def _robot_key(robot: Robot) -> str:
 
 
 def bank_path(robot: Robot, split: str, seed: int, size: int, generator: str = EVAL_GENERATOR):
-    name = f"{robot.name}-{_robot_key(robot)}-{generator}-g{generator_fingerprint()}-{split}-s{seed}-n{size}.npz"
+    name = (
+        f"{robot.name}-{_robot_key(robot)}-{generator}-g{generator_fingerprint()}-{split}-s{seed}-n{size}.npz"
+    )
     return cache_dir("banks") / name
 
 

@@ -116,10 +116,25 @@ def format_comparison(c: Comparison, fmt: str = "text", label_a: str = "A", labe
     """Text table, markdown table, or JSON of a comparison (percent in text/markdown)."""
     if fmt == "json":
         return json.dumps({"a": label_a, "b": label_b} | asdict(c), indent=2)
-    header = ["robot", "A %", "A 95% CI", "B %", "B 95% CI", "A−B (pp)", "95% CI (Welch)", "t", "p", "seeds A/B"]
+    header = [
+        "robot",
+        "A %",
+        "A 95% CI",
+        "B %",
+        "B 95% CI",
+        "A−B (pp)",
+        "95% CI (Welch)",
+        "t",
+        "p",
+        "seeds A/B",
+    ]
     body = []
     for r in c.robots:
-        robot = r.robot + (" (zero-shot A)" if r.zero_shot_a else "") + (" (zero-shot B)" if r.zero_shot_b else "")
+        robot = (
+            r.robot
+            + (" (zero-shot A)" if r.zero_shot_a else "")
+            + (" (zero-shot B)" if r.zero_shot_b else "")
+        )
         sig = "*" if r.p is not None and r.p < 0.05 else ""
         body.append([
             robot, _pct(r.mean_a), _ci(r.ci95_a), _pct(r.mean_b), _ci(r.ci95_b), _pct(r.diff, True),
@@ -127,10 +142,17 @@ def format_comparison(c: Comparison, fmt: str = "text", label_a: str = "A", labe
             "—" if r.p is None else f"{r.p:.3g}{sig}", f"{r.n_a}/{r.n_b}",
         ])  # fmt: skip
     title = f"A = {label_a} ({c.task_a})\nB = {label_b} ({c.task_b})"
-    foot = ["* p < 0.05 (Welch's t-test, no multiple-comparison correction)"] + [f"note: {n}" for n in c.notes]
+    foot = ["* p < 0.05 (Welch's t-test, no multiple-comparison correction)"] + [
+        f"note: {n}" for n in c.notes
+    ]
     foot += [f"note: {r.robot}: {n}" for r in c.robots for n in r.notes]
     if fmt == "markdown":
-        lines = [title.replace("\n", "  \n"), "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        lines = [
+            title.replace("\n", "  \n"),
+            "",
+            "| " + " | ".join(header) + " |",
+            "|" + "---|" * len(header),
+        ]
         lines += ["| " + " | ".join(row) + " |" for row in body]
         return "\n".join(lines + [""] + foot)
     if fmt != "text":

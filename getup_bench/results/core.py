@@ -219,7 +219,9 @@ def current_git_commit() -> str | None:
     here = Path(__file__).resolve().parent
 
     def git(*args: str) -> subprocess.CompletedProcess:
-        return subprocess.run(["git", *args], cwd=here, capture_output=True, text=True, timeout=5, check=False)
+        return subprocess.run(
+            ["git", *args], cwd=here, capture_output=True, text=True, timeout=5, check=False
+        )
 
     try:
         out = git("rev-parse", "HEAD")

@@ -346,5 +346,7 @@ def vector_api_test(venv: gym.vector.VectorEnv, num_steps: int = 250, seed: int 
     steps = MAX_STEPS + 5
     a, b = _vector_rollout(venv, seed, steps), _vector_rollout(venv, seed, steps)
     _expect(a == b, "same seed, different vector trajectory")
-    _expect(a[0] != _vector_rollout(venv, seed + 1, 0)[0], "reset(seed) ignores the seed: two seeds, one start")
+    _expect(
+        a[0] != _vector_rollout(venv, seed + 1, 0)[0], "reset(seed) ignores the seed: two seeds, one start"
+    )
     venv.reset(seed=seed)
