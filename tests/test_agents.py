@@ -86,7 +86,7 @@ def test_unknown_agent_and_preset_suggest_close_names():
         (["--agent", "onnx", "--task", TASK], "getup-bench eval"),
         (["--agent", "crossq", "--task", TASK, "--backend", "warp"], "runs on backend"),
         (["--agent", "ppo", "--task", TASK, "--set", "gama=0.9"], "Did you mean: gamma"),
-        (["--agent", "ppo", "--task", TASK, "--set", "gamma=high"], "expected a float"),
+        (["--agent", "ppo", "--task", TASK, "--set", "gamma=high"], "expected float"),
         (["--agent", "ppo", "--task", TASK, "--set", "gamma"], "KEY=VALUE"),
         (["--agent", "zero", "--task", TASK, "--set", "gamma=0.9"], "zero has no hyperparameter 'gamma'"),
     ],

@@ -85,6 +85,7 @@ def test_degenerate_and_single_seed():
         summarize([0.1, float("nan")])
 
 
+@pytest.mark.filterwarnings("ignore:Precision loss occurred")  # scipy's own var of a constant sample
 @pytest.mark.parametrize("rate", [0.07, 0.29, 0.57, 0.91])
 def test_welch_constant_samples_are_undefined_not_infinitely_significant(rate):
     # ten equal float rates have a float variance of ~1e-34, not 0: that must not read as p ~ 0
