@@ -442,6 +442,8 @@ def test_run_extend_trains_finished_seeds_further(tiny_presets, tmp_path, capsys
     kept = sd / "at-160-steps"
     assert json.loads((kept / "eval.json").read_text())["env_steps"] == 160
     assert (kept / "policy.onnx").read_bytes() == first  # the earlier policy is kept, not lost
+    walls = [json.loads((d / "train.json").read_text())["train_wall_time_s"] for d in (kept, sd)]
+    assert 0 < walls[0] < walls[1]  # an extension's wall time includes the training it extends
     assert load_result(tmp_path / TASK / "crossq-tiny" / "result.json")["seeds"][0]["env_steps"] == 240
     capsys.readouterr()
     assert main([*base, "--steps", "240", "--extend"]) == 0  # nothing left to extend: skips
@@ -573,6 +575,14 @@ def test_run_result_holds_every_finished_seed_and_recovers_from_kills(tiny_prese
     res = load_result(root / "result.json")
     assert [s["seed"] for s in res["seeds"]] == [0, 1]
     assert res["seeds"][1]["policy_path"] == "seed-1/policy.onnx"
+    # a seed whose training was killed records no (partial) wall time when it resumes
+    assert main([*argv, "--seeds", "2"]) == 0
+    for name in ("policy.onnx", "policy.zip", "eval.json", "train.json"):
+        (root / "seed-2" / name).unlink()
+    (root / "seed-2" / "training.json").write_text("{}")  # the marker a killed attempt leaves
+    assert main([*argv, "--seeds", "2"]) == 0
+    assert json.loads((root / "seed-2" / "train.json").read_text())["train_wall_time_s"] is None
+    assert not (root / "seed-2" / "training.json").exists()
     # a damaged eval.json is named, with the fix
     (root / "seed-0" / "eval.json").write_text('{"seed": 0')
     assert main([*argv, "--seeds", "0"]) == 2

@@ -229,6 +229,12 @@ def train_seed(
         return policy, record
     for stale in sd.glob(".*.tmp"):  # half-written files of a killed earlier attempt
         stale.unlink(missing_ok=True)
+    # The wall time of an attempt that was killed is unknown: a seed that resumes after one
+    # records None rather than only its last part. An extension adds the earlier training's.
+    attempt = sd / "training.json"
+    interrupted = attempt.exists()
+    atomic_write_json(attempt, {"started": time.time(), "steps_budget": steps})
+    earlier = _earlier_training(sd, steps)
     t0 = time.time()
     policy = agent.train(
         spec,
@@ -245,13 +251,28 @@ def train_seed(
     )
     policy.save(policy_file)
     _export_onnx(policy, sd)
+    wall: float | None = time.time() - t0
+    if interrupted:
+        wall = None
+    elif earlier is not None:
+        wall = None if earlier.get("train_wall_time_s") is None else wall + earlier["train_wall_time_s"]
     record = {
         "env_steps": policy.env_steps if policy.env_steps is not None else steps,
         "steps_budget": steps,
-        "train_wall_time_s": time.time() - t0,
+        "train_wall_time_s": wall,
     }
     atomic_write_json(train_file, record)
+    attempt.unlink(missing_ok=True)
     return policy, record
+
+
+def _earlier_training(sd: Path, steps: int) -> dict | None:
+    """train.json of the largest earlier budget this seed was extended from (``at-<n>-steps/``)."""
+    budgets = [int(d.name[3:-6]) for d in sd.glob("at-*-steps") if d.name[3:-6].isdigit()]
+    below = [n for n in budgets if n < steps and (sd / f"at-{n}-steps" / "train.json").exists()]
+    if not below:
+        return None
+    return read_record(sd / f"at-{max(below)}-steps" / "train.json", "it is an earlier training's record")
 
 
 def _export_onnx(policy: Policy, sd: Path) -> None:
