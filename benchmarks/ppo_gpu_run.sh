@@ -1,22 +1,34 @@
 #!/usr/bin/env bash
-# PPO (rsl-rl) on MuJoCo-Warp, GetUp-Sigmaban-v0, 4096 worlds: train for at most 10 min wall
-# (preset `gpu`: time_limit_s=600, checked after each 24-step iteration), evaluate the final policy
-# deterministically (100 episodes, CPU MuJoCo, fixed bank) and write the result JSON to $OUT.
+# PPO (rsl-rl) on MuJoCo-Warp, 4096 worlds: train for at most 10 min wall (preset `gpu`:
+# time_limit_s=600, checked after each 24-step iteration; GETUP_BENCH_TIME_LIMIT_S lowers it),
+# evaluate the final policy deterministically (100 episodes, CPU MuJoCo, fixed bank) and copy the
+# result, log and policy files flat into $OUT (the device tool returns flat, shallow folders).
 #
 #   OUT=/tmp/out benchmarks/ppo_gpu_run.sh        # needs getup-bench with mujoco-warp, warp-lang, rsl-rl-lib
-#   OUT=/tmp/out2 benchmarks/ppo_gpu_run.sh --set init_std=0.2   # extra arguments go to `getup-bench run`
+#   OUT=/tmp/out2 NAME=ent TASK=GetUp-Wolfgang-v0 benchmarks/ppo_gpu_run.sh --set entropy_coef=0.01
 #
-# Environment: OUT (default ./runs-gpu), SEEDS (default 0), PYTHON (default python3), DEVICE (default cuda).
+# Environment: OUT (default ./runs-gpu), TASK (default GetUp-Sigmaban-v0), NAME (file prefix,
+# default ppo), SEEDS (default 0), PYTHON (default python3), DEVICE (default cuda).
+# Extra arguments go to `getup-bench run`.
 set -euo pipefail
 OUT=${OUT:-runs-gpu}
+TASK=${TASK:-GetUp-Sigmaban-v0}
+NAME=${NAME:-ppo}
+SEED=${SEEDS:-0}
 PYTHON=${PYTHON:-python3}
 export MUJOCO_GL=${MUJOCO_GL:-egl}
 mkdir -p "$OUT"
+RUNS=$(mktemp -d "${TMPDIR:-/tmp}/ppo-gpu-runs.XXXXXX")
 "$PYTHON" -c 'import torch, warp, mujoco_warp, rsl_rl; assert torch.cuda.is_available(), "no CUDA GPU"'
 "$PYTHON" -m getup_bench run --agent ppo --preset gpu --backend warp --device "${DEVICE:-cuda}" \
-  --task GetUp-Sigmaban-v0 --num-envs 4096 --seeds "${SEEDS:-0}" --out "$OUT/runs" --no-progress "$@" \
-  2> >(tee "$OUT/ppo_gpu.log" >&2)
-RUN_DIR=$(ls -d "$OUT"/runs/GetUp-Sigmaban-v0/ppo-gpu* | head -1)
-cp "$RUN_DIR/result.json" "$OUT/result.json"
-cp "$RUN_DIR/seed-${SEEDS:-0}/policy.onnx" "$OUT/policy.onnx" 2>/dev/null || true
-echo "result: $OUT/result.json"
+  --task "$TASK" --num-envs 4096 --seeds "$SEED" --out "$RUNS" --no-progress "$@" \
+  2> >(tee "$OUT/${NAME}_run.log" >&2)
+RUN_DIR=$(ls -d "$RUNS/$TASK"/ppo-gpu* | head -1)
+SEED_DIR="$RUN_DIR/seed-${SEED%%[-,]*}"
+cp "$RUN_DIR/result.json" "$OUT/${NAME}_result.json"
+for f in eval.json train.json policy.onnx policy.pt; do
+  cp "$SEED_DIR/$f" "$OUT/${NAME}_$f" 2>/dev/null || true
+done
+# rsl-rl's own iteration log (tensorboard events) for the learning curve
+find "$SEED_DIR" -name 'events.out.tfevents*' -exec cp {} "$OUT/${NAME}_tb.events" \; -quit || true
+echo "result: $OUT/${NAME}_result.json"
