@@ -251,5 +251,5 @@ def test_fast_trunk_angles_equal_the_matrix_formulas():
         m = np.zeros(9)
         mujoco.mju_quat2Mat(m, q[i])
         np.testing.assert_allclose(mat[i], m.reshape(3, 3), atol=1e-12)
-    rpy, gyro = sem.observed_rpy_gyro(q, rng.normal(size=(64, 3)), np.zeros((64, 3)))
+    rpy, gyro = sem.observed_rpy_gyro(q, rng.normal(size=(64, 3)), sem.euler_to_mat(np.zeros((64, 3))))
     np.testing.assert_allclose(rpy, sem.trunk_rpy(mat), atol=1e-12)

@@ -38,6 +38,10 @@ class MujocoCPUBackend(Backend):
         self._ctrl = [np.tile(r.hold_ctrl(), (num_envs, 1)) for r in self.robots]
         self._slot_models: list[list[mujoco.MjModel] | None] = [None] * len(self.robots)
         self._env_robot = np.zeros(num_envs, dtype=np.int64)
+        self._all_ids = np.arange(num_envs)
+        self._nsensordata = [m.nsensordata for m in self._models]
+        self._model_lists: dict[tuple[int, int], list[mujoco.MjModel]] = {}
+        self._ramps: dict[int, np.ndarray] = {}
         self._block = np.zeros((num_envs, BLOCK_SIZE))
         self._pitch_cols = [r.pitch_actuators.reshape(-1) for r in self.robots]
         # Every slot starts on robot 0 at its nominal pose, so read() is valid before any reset.
@@ -62,27 +66,52 @@ class MujocoCPUBackend(Backend):
         return self._env_robot
 
     # --- helpers ----------------------------------------------------------------------------
-    def _models_for(self, r: int, ids: np.ndarray):
+    def _models_for(self, r: int, ids: np.ndarray) -> list[mujoco.MjModel]:
+        """One model per rolled-out slot (rollout's unchecked call takes exactly that)."""
         slot_models = self._slot_models[r]
-        return self._models[r] if slot_models is None else [slot_models[i] for i in ids]
+        if slot_models is not None:
+            return [slot_models[i] for i in ids]
+        key = (r, ids.size)
+        if key not in self._model_lists:
+            self._model_lists[key] = [self._models[r]] * ids.size
+        return self._model_lists[key]
 
     def _groups(self, ids: np.ndarray | None = None):
         """(robot, slot ids) for each robot running any of ``ids`` (default: all slots)."""
-        ids = np.arange(self.num_envs) if ids is None else ids
+        ids = self._all_ids if ids is None else ids
+        if len(self.robots) == 1:
+            if ids.size:
+                yield 0, ids
+            return
         for r in range(len(self.robots)):
             sel = ids[self._env_robot[ids] == r]
             if sel.size:
                 yield r, sel
 
     def _run(self, r: int, ids: np.ndarray, control: np.ndarray):
-        """Roll out slots ``ids`` of robot ``r`` with control (k, nstep, nu); returns state, sensors."""
-        return self._rollout.rollout(
+        """Roll out slots ``ids`` of robot ``r`` with control (k, nstep, nu); returns state, sensors.
+
+        Every array is built here with the shapes rollout expects, so its Python-side checks
+        (about 60 us a call, a tenth of a one-env control step) are skipped."""
+        k, nstep = control.shape[:2]
+        state = np.empty((k, nstep, self._nstate[r]))
+        sensors = np.empty((k, nstep, self._nsensordata[r]))
+        self._rollout.rollout(
             self._models_for(r, ids),
             self._datas[r],
-            self._state[r][ids],
-            control,
-            skip_checks=False,
+            np.ascontiguousarray(self._state[r][ids]),
+            np.ascontiguousarray(control, dtype=np.float64),
+            skip_checks=True,
+            nstep=nstep,
+            state=state,
+            sensordata=sensors,
         )
+        return state, sensors
+
+    def _ramp(self, substeps: int) -> np.ndarray:
+        if substeps not in self._ramps:  # reach the target on the last substep
+            self._ramps[substeps] = np.arange(1, substeps + 1, dtype=np.float64) / substeps
+        return self._ramps[substeps]
 
     # --- Backend API ------------------------------------------------------------------------
     def set_state(self, env_ids, robot, qpos, ctrl) -> None:
@@ -132,7 +161,7 @@ class MujocoCPUBackend(Backend):
         taps_idx = np.asarray(taps, dtype=np.int64) - 1
         blocks = np.empty((len(taps_idx), self.num_envs, BLOCK_SIZE))
         ok = np.ones(self.num_envs, dtype=bool)
-        frac = np.arange(1, substeps + 1, dtype=np.float64) / substeps  # reach target on last substep
+        frac = self._ramp(substeps)
         dt = self._models[0].opt.timestep
         for r, ids in self._groups():
             c0, c1 = ctrl_from[ids], ctrl_to[ids]

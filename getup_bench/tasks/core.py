@@ -116,6 +116,9 @@ class GetUpCore:
         self.prev_action = zeros(n, 5)
         self.time_ratio = zeros(n) + 1.0
         self.imu_offset = zeros(n, 3) if randomization.imu_offset_deg > 0 else None
+        self.imu_rotation = (
+            None if self.imu_offset is None else zeros(n, 3, 3) + backend.asarray(np.eye(3), f64)
+        )
         self.steps = xp.zeros(n, dtype=xp.int64, device=dev) if _is_torch(xp) else np.zeros(n, np.int64)
         self.stand = self.steps > 0
         self.stand_step = self.steps * 0
@@ -172,13 +175,14 @@ class GetUpCore:
         if self.imu_offset is not None:
             a = np.deg2rad(self.dr.imu_offset_deg)
             self.imu_offset[ids] = self.sampler.uniform(-a, a, (k, 3))
+            self.imu_rotation[ids] = sem.euler_to_mat(self.imu_offset[ids])
         self.prev_action[ids] = 0.0
         self.steps[ids] = 0
         self.stand[ids] = False
         self.stand_step[ids] = 0
         block = be.read()[ids]
         now = sem.Readings.parse(block)
-        off = None if self.imu_offset is None else self.imu_offset[ids]
+        off = None if self.imu_rotation is None else self.imu_rotation[ids]
         return sem.observation(now, now, now.q, self.ctrl[ids], self.prev_action[ids], off, self.sem)
 
     def _sample_fields(self, r: int, k: int) -> dict:
@@ -230,7 +234,7 @@ class GetUpCore:
         )
         blocks, ok = self.backend.step(self.ctrl, target, s.substeps, s.taps)
         delayed, lagged, final = (sem.Readings.parse(blocks[i]) for i in range(3))
-        obs = sem.observation(final, delayed, lagged.q, target, action, self.imu_offset, s)
+        obs = sem.observation(final, delayed, lagged.q, target, action, self.imu_rotation, s)
         h = sem.head_height(final.head_z, final.feet_z, s)
         pitch = sem.trunk_pitch(final.trunk_quat)
         rew = sem.reward(h, pitch, action, self.prev_action, final.self_contact, s)

@@ -144,21 +144,22 @@ def self_contact_force(contact_block):
     return xp.sum(xp.linalg.vector_norm(f, axis=-1), axis=-1)
 
 
-def observed_rpy_gyro(quat, gyro, imu_offset):
-    """The IMU's view: trunk angles and gyro, seen through a per-episode mounting offset if any."""
+def observed_rpy_gyro(quat, gyro, imu_rotation):
+    """The IMU's view: trunk angles and gyro, seen through a per-episode mounting offset if any
+    (``imu_rotation``: :func:`euler_to_mat` of the offset angles, drawn once per episode)."""
     xp = array_namespace(quat)
-    if imu_offset is None:
+    if imu_rotation is None:
         return trunk_rpy_from_quat(quat), gyro
-    off = euler_to_mat(imu_offset)
+    off = imu_rotation
     mat_obs = quat_to_mat(quat) @ off
     gyro_obs = xp.squeeze(xp.permute_dims(off, (0, 2, 1)) @ gyro[:, :, None], axis=-1)
     return trunk_rpy(mat_obs), gyro_obs
 
 
-def observation(final: Readings, delayed: Readings, q_lagged, ctrl, prev_action, imu_offset, sem=V0):
+def observation(final: Readings, delayed: Readings, q_lagged, ctrl, prev_action, imu_rotation, sem=V0):
     """The 27-D observation (uhg-spec §4), float32."""
     xp = array_namespace(ctrl)
-    rpy, gyro = observed_rpy_gyro(delayed.trunk_quat, delayed.gyro, imu_offset)
+    rpy, gyro = observed_rpy_gyro(delayed.trunk_quat, delayed.gyro, imu_rotation)
     qdot = (final.q - q_lagged) / sem.qdot_divisor
     h = head_height(delayed.head_z, delayed.feet_z, sem)
     obs = xp.concat(
