@@ -343,37 +343,31 @@ def test_api_test_catches(bez2_env, how, match):
         api_test(env, num_steps=110, checkers=False)
 
 
-class _NoFinalObs(gym.vector.VectorWrapper):
-    def step(self, actions):
-        obs, rew, term, trunc, infos = self.env.step(actions)
-        infos.pop("final_obs", None)
-        return obs, rew, term, trunc, infos
+class _BreakFinalObs(gym.vector.VectorWrapper):
+    """Drops final_obs, or reports the new episode's first observation as it."""
 
-
-def test_vector_api_test_catches_missing_final_obs():
-    venv = GetUpVectorEnv("GetUp-Bez2-v0", num_envs=2, train_bank_size=TINY)
-    try:
-        with pytest.raises(APITestError, match="final_obs"):
-            vector_api_test(_NoFinalObs(venv), num_steps=110)
-    finally:
-        venv.close()
-
-
-class _FreshAsFinal(gym.vector.VectorWrapper):
-    """Reports the new episode's first observation as final_obs."""
+    def __init__(self, env, how: str):
+        super().__init__(env)
+        self.how = how
 
     def step(self, actions):
         obs, rew, term, trunc, infos = self.env.step(actions)
-        if "final_obs" in infos:
+        if self.how == "missing":
+            infos.pop("final_obs", None)
+        elif "final_obs" in infos:
             infos["final_obs"] = np.asarray(obs).copy()
         return obs, rew, term, trunc, infos
 
 
-def test_vector_api_test_catches_fresh_obs_reported_as_final():
+@pytest.mark.parametrize(
+    ("how", "match"),
+    [("missing", "final_obs"), ("fresh", "final_obs must be the ended episode's last observation")],
+)
+def test_vector_api_test_catches_a_wrong_final_obs(how, match):
     venv = GetUpVectorEnv("GetUp-Bez2-v0", num_envs=2, train_bank_size=TINY)
     try:
-        with pytest.raises(APITestError, match="final_obs must be the ended episode's last observation"):
-            vector_api_test(_FreshAsFinal(venv), num_steps=110)
+        with pytest.raises(APITestError, match=match):
+            vector_api_test(_BreakFinalObs(venv, how), num_steps=110)
     finally:
         venv.close()
 
