@@ -85,17 +85,19 @@ class RslRlVecEnv(VecEnv):
         done = term | trunc
         self.episode_length_buf += 1
         extras: dict[str, Any] = {"time_outs": trunc.float()}
-        ids = torch.nonzero(done).flatten()
+        ids = torch.nonzero(done).flatten()  # the step's one wait for the device
         if ids.numel():
-            fresh = self.core.reset(ids if self._torch_backend else ids.cpu().numpy())
-            obs[ids] = self._tensor(fresh)
-            self.episode_length_buf[ids] = 0
+            # Read the ended episodes before queueing the reset, so that the masked select below
+            # finds the queue empty; their flags stay on the device until the progress bar reads them.
             success = self._mask(res.success)[ids]
             tts = self._tensor(res.time_to_stand)[ids][success]
             extras["log"] = {"Episode/success_rate": success.float()}
             if tts.numel():
                 extras["log"]["Episode/time_to_stand_s"] = tts
-            self.finished.append(success.cpu())
+            self.finished.append(success)
+            fresh = self.core.reset(ids if self._torch_backend else ids.cpu().numpy())
+            obs[ids] = self._tensor(fresh)
+            self.episode_length_buf[ids] = 0
         self._obs = obs
         return self.get_observations(), rew, done.long(), extras
 
@@ -396,7 +398,7 @@ class PPOAgent(Agent):
 
         def log_and_advance(*args, **kwargs) -> None:
             log_iteration(*args, **kwargs)
-            ended = torch.cat(env.finished).numpy() if env.finished else None
+            ended = torch.cat(env.finished).cpu().numpy() if env.finished else None
             env.finished.clear()
             bar.update(per_iter, ended)
             completed[0] += 1
