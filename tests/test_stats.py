@@ -78,6 +78,7 @@ def test_degenerate_and_single_seed():
     assert one.to_dict()["ci95"] is None
     w = welch([1.0, 1.0], [1.0, 1.0])
     assert w.p is None and w.notes
+    assert welch([1.0, 1.0], [0.0, 0.0]).diff_ci95 is None  # no spread: no interval, not [1, 1]
     assert welch([0.5], [0.1, 0.2]).p is None
     with pytest.raises(ValueError):
         summarize([])

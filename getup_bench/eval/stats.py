@@ -133,13 +133,13 @@ def welch(a: Sequence[float], b: Sequence[float]) -> Welch:
     va = 0.0 if np.all(xa == xa[0]) else float(xa.var(ddof=1)) / na
     vb = 0.0 if np.all(xb == xb[0]) else float(xb.var(ddof=1)) / nb
     se2 = va + vb
-    if se2 == 0.0:
+    if se2 == 0.0:  # no spread on either side: no interval either (a [d, d] would read as certainty)
         return Welch(
             None,
             None,
             None,
             diff,
-            (diff, diff),
+            None,
             ma,
             mb,
             na,
