@@ -602,5 +602,12 @@ def test_run_refuses_bad_devices_and_outputs_before_writing_anything(tiny_preset
     (root / "run.json").write_text(json.dumps({"agent": "crossq", "steps": 1, "device": "cuda"}))
     assert main([*argv, "--out", str(tmp_path / "o")]) == 0
     assert json.loads((root / "run.json").read_text())["device"] == "cpu"
+    # but not while a seed is training there (another process) or was killed mid-training
+    busy = tmp_path / "busy" / TASK / "crossq-tiny"
+    (busy / "seed-0").mkdir(parents=True)
+    (busy / "run.json").write_text(json.dumps({"agent": "crossq", "steps": 1}))
+    (busy / "seed-0" / "training.json").write_text("{}")
+    assert main([*argv, "--out", str(tmp_path / "busy")]) == 2
+    assert "holds a run with other settings" in capsys.readouterr().err
     assert main([*argv, "--out", str(tmp_path / "o"), "--seeds", "0-1000000000"]) == 2
     assert "at most 1000 seeds" in capsys.readouterr().err

@@ -153,10 +153,13 @@ def _short(value: Any, limit: int = 80) -> str:
 
 # Files that show a seed has trained (policies, records, SB3 and rsl-rl checkpoints).
 _TRAINED_GLOBS = ("eval.json", "train.json", "policy.*", "checkpoint*", "model_*.pt", "at-*-steps")
+_CHECKPOINT_GLOBS = ("checkpoint*", "model_*.pt")
+# A seed whose training is under way (another process may be running it) or was killed.
+_STARTED = "training.json"
 
 
 def _has_trained(root: Path) -> bool:
-    return any(next(sd.glob(g), None) for sd in root.glob("seed-*") for g in _TRAINED_GLOBS)
+    return any(next(sd.glob(g), None) for sd in root.glob("seed-*") for g in (*_TRAINED_GLOBS, _STARTED))
 
 
 def read_record(path: Path, fix: str) -> dict:
@@ -231,24 +234,29 @@ def train_seed(
         stale.unlink(missing_ok=True)
     # The wall time of an attempt that was killed is unknown: a seed that resumes after one
     # records None rather than only its last part. An extension adds the earlier training's.
-    attempt = sd / "training.json"
+    attempt = sd / _STARTED
     interrupted = attempt.exists()
     atomic_write_json(attempt, {"started": time.time(), "steps_budget": steps})
     earlier = _earlier_training(sd, steps)
     t0 = time.time()
-    policy = agent.train(
-        spec,
-        steps,
-        seed,
-        sd,
-        backend=backend,
-        device=cfg.device,
-        num_envs=cfg.num_envs,
-        preset=preset,
-        progress=cfg.progress,
-        resume=True,
-        train_bank_size=cfg.train_bank_size,
-    )
+    try:
+        policy = agent.train(
+            spec,
+            steps,
+            seed,
+            sd,
+            backend=backend,
+            device=cfg.device,
+            num_envs=cfg.num_envs,
+            preset=preset,
+            progress=cfg.progress,
+            resume=True,
+            train_bank_size=cfg.train_bank_size,
+        )
+    except BaseException:
+        if not interrupted and not any(next(sd.glob(g), None) for g in _CHECKPOINT_GLOBS):
+            attempt.unlink(missing_ok=True)  # failed before any progress: nothing to account for
+        raise
     policy.save(policy_file)
     _export_onnx(policy, sd)
     wall: float | None = time.time() - t0
