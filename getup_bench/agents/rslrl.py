@@ -105,6 +105,11 @@ class RslRlVecEnv(VecEnv):
         self.core.close()
 
 
+def _check_backend_device(backend: str, device: str) -> None:
+    if backend == "mujoco" and device != "cpu":
+        raise AgentError("the mujoco backend steps on the CPU; use --backend warp for --device cuda")
+
+
 # --- presets ---------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class PPOPreset:
@@ -310,8 +315,7 @@ class PPOAgent(Agent):
 
     def resolve_device(self, preset: str | None, backend: str, device: str | None) -> str:
         device = super().resolve_device(preset, backend, device)
-        if backend == "mujoco" and device != "cpu":
-            raise AgentError("the mujoco backend steps on the CPU; use --backend warp for --device cuda")
+        _check_backend_device(backend, device)
         return device
 
     def hyperparameters(self, preset: str | None, num_envs: int | None = None) -> dict[str, Any]:
@@ -341,8 +345,7 @@ class PPOAgent(Agent):
         backend = backend or p.backend
         self.check_backend(backend)
         device = device or (p.device if backend == p.backend else "cpu")
-        if backend == "mujoco" and device != "cpu":
-            raise AgentError("the mujoco backend steps on the CPU; use --backend warp for --device cuda")
+        _check_backend_device(backend, device)
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         n = num_envs or p.num_envs

@@ -15,6 +15,7 @@ trained ``policy.*`` that was not yet evaluated, and resumes training from the l
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import re
@@ -152,14 +153,14 @@ def _short(value: Any, limit: int = 80) -> str:
 
 
 # Files that show a seed has trained (policies, records, SB3 and rsl-rl checkpoints).
-_TRAINED_GLOBS = ("eval.json", "train.json", "policy.*", "checkpoint*", "model_*.pt", "at-*-steps")
 _CHECKPOINT_GLOBS = ("checkpoint*", "model_*.pt")
 # A seed whose training is under way (another process may be running it) or was killed.
 _STARTED = "training.json"
+_TRAINED_GLOBS = ("eval.json", "train.json", "policy.*", "at-*-steps", _STARTED, *_CHECKPOINT_GLOBS)
 
 
 def _has_trained(root: Path) -> bool:
-    return any(next(sd.glob(g), None) for sd in root.glob("seed-*") for g in (*_TRAINED_GLOBS, _STARTED))
+    return any(next(sd.glob(g), None) for sd in root.glob("seed-*") for g in _TRAINED_GLOBS)
 
 
 def read_record(path: Path, fix: str) -> dict:
@@ -297,7 +298,7 @@ def evaluate_seed(policy: Policy, spec: TaskSpec, seed: int, train: dict, episod
     return {
         "seed": seed,
         "env_steps": int(train["env_steps"]),
-        "steps_budget": int(train.get("steps_budget", train["env_steps"])),
+        "steps_budget": trained_budget(train),
         "train_wall_time_s": train_wall,
         "eval_wall_time_s": eval_wall,
         "wall_time_s": None if train_wall is None else float(train_wall) + eval_wall,
@@ -352,30 +353,22 @@ def evaluated_banks(spec: TaskSpec, evals: Sequence[dict], root: Path | None = N
     Seeds evaluated on different banks (e.g. a generator change between sessions) cannot share a
     result; records from before bank hashes were kept are taken to use the current bank.
     """
-    current: dict[str, str] = {}
+    current = functools.cache(lambda: bank_hashes(spec))  # built only where a record lacks it
     banks: dict[str, str] = {}
     for robot in spec.eval_robots:
         seen: dict[str, list] = {}
         for ev in evals:
-            row = ev["per_robot"].get(robot)
-            if row is None:
-                continue
-            if not row.get("bank_hash") and not current:
-                current = bank_hashes(spec)
-            seen.setdefault(row.get("bank_hash") or current[robot], []).append(ev["seed"])
+            if (row := ev["per_robot"].get(robot)) is not None:
+                seen.setdefault(row.get("bank_hash") or current()[robot], []).append(ev["seed"])
         if len(seen) > 1:
             where = "; ".join(f"bank {h}: seeds {', '.join(map(str, sd))}" for h, sd in seen.items())
-            now = (current or bank_hashes(spec))[robot]
             folder = root if root is not None else "the run folder"
             raise RunError(
                 f"{robot}: the seeds were evaluated on different banks ({where}; the current bank "
-                f"is {now}). Delete seed-<k>/eval.json in {folder} for the seeds on another bank: "
-                "the next run evaluates their saved policies again on the current bank"
+                f"is {current()[robot]}). Delete seed-<k>/eval.json in {folder} for the seeds on another "
+                "bank: the next run evaluates their saved policies again on the current bank"
             )
-        if seen:
-            banks[robot] = next(iter(seen))
-        else:
-            banks[robot] = (current or bank_hashes(spec))[robot]
+        banks[robot] = next(iter(seen)) if seen else current()[robot]
     return banks
 
 

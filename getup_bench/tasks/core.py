@@ -115,9 +115,9 @@ class GetUpCore:
         self.ctrl = zeros(n, 5)
         self.prev_action = zeros(n, 5)
         self.time_ratio = zeros(n) + 1.0
-        self.imu_offset = zeros(n, 3) if randomization.imu_offset_deg > 0 else None
+        # The IMU mounting offset, drawn per episode, as the rotation the observation applies.
         self.imu_rotation = (
-            None if self.imu_offset is None else zeros(n, 3, 3) + backend.asarray(np.eye(3), f64)
+            zeros(n, 3, 3) + backend.asarray(np.eye(3), f64) if randomization.imu_offset_deg > 0 else None
         )
         self.steps = xp.zeros(n, dtype=xp.int64, device=dev) if _is_torch(xp) else np.zeros(n, np.int64)
         self.stand = self.steps > 0
@@ -172,10 +172,9 @@ class GetUpCore:
         be.advance(ids, 1)  # upstream takes one physics step after writing the state
         lo, hi = self.sem.time_ratio_range
         self.time_ratio[ids] = self.sampler.uniform(lo, hi, (k,))
-        if self.imu_offset is not None:
+        if self.imu_rotation is not None:
             a = np.deg2rad(self.dr.imu_offset_deg)
-            self.imu_offset[ids] = self.sampler.uniform(-a, a, (k, 3))
-            self.imu_rotation[ids] = sem.euler_to_mat(self.imu_offset[ids])
+            self.imu_rotation[ids] = sem.euler_to_mat(self.sampler.uniform(-a, a, (k, 3)))
         self.prev_action[ids] = 0.0
         self.steps[ids] = 0
         self.stand[ids] = False
