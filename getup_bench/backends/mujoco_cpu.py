@@ -91,8 +91,8 @@ class MujocoCPUBackend(Backend):
     def _run(self, r: int, ids: np.ndarray, control: np.ndarray):
         """Roll out slots ``ids`` of robot ``r`` with control (k, nstep, nu); returns state, sensors.
 
-        Every array is built here with the shapes rollout expects, so its Python-side checks
-        (about 60 us a call, a tenth of a one-env control step) are skipped."""
+        Every array is built here with the shapes rollout expects, so its Python-side checks,
+        a fixed cost per call that a one-env control step feels, are skipped."""
         k, nstep = control.shape[:2]
         state = np.empty((k, nstep, self._nstate[r]))
         sensors = np.empty((k, nstep, self._nsensordata[r]))
