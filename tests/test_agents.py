@@ -429,6 +429,13 @@ def test_ppo_time_limit_stops_after_an_iteration(tiny_presets, tmp_path):
     assert get_agent("ppo").preset("tiny").gamma == 0.99  # other agents keep the preset
 
 
+def test_ppo_zero_steps_trains_no_iteration(tiny_presets, tmp_path):
+    policy = get_agent("ppo").train(SPEC, 0, 0, tmp_path, preset="tiny", progress=False, train_bank_size=32)
+    assert policy.env_steps == 0
+    assert not list(tmp_path.glob("model_*.pt"))  # rsl-rl saved nothing: no iteration ran
+    assert policy(OBS).shape == (len(OBS), 5)
+
+
 def test_run_extend_trains_finished_seeds_further(tiny_presets, tmp_path, capsys):
     import json
 

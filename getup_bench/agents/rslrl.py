@@ -350,7 +350,7 @@ class PPOAgent(Agent):
         out.mkdir(parents=True, exist_ok=True)
         n = num_envs or p.num_envs
         per_iter = n * p.num_steps_per_env
-        iterations = max(1, math.ceil(steps / per_iter))
+        iterations = math.ceil(steps / per_iter)  # 0 steps: the untrained policy, as for CrossQ
         torch.manual_seed(seed)
         _, core = make_core(
             spec,
