@@ -26,7 +26,7 @@ RUNS=$(mktemp -d "${TMPDIR:-/tmp}/ppo-gpu-runs.XXXXXX")
 RUN_DIR=$(ls -d "$RUNS/$TASK"/ppo-gpu* | head -1)
 SEED_DIR="$RUN_DIR/seed-${SEED%%[-,]*}"
 cp "$RUN_DIR/result.json" "$OUT/${NAME}_result.json"
-for f in eval.json train.json policy.onnx policy.pt; do
+for f in eval.json train.json policy.onnx policy.pt rsl_rl.log; do
   cp "$SEED_DIR/$f" "$OUT/${NAME}_$f" 2>/dev/null || true
 done
 # rsl-rl's own iteration log (tensorboard events) for the learning curve
