@@ -208,6 +208,21 @@ def test_multi_robot_training_env_draws_only_training_robots():
     assert "nugus" not in seen and len(seen) >= 5
 
 
+def test_robot_option_on_slots_bound_to_robots_is_a_clear_error():
+    # The warp backend binds each slot to one robot (and, on CUDA, does not check slot ids given
+    # as device tensors): asking every slot of a multi-robot task to be one robot must fail before
+    # any state is written. Modelled here on the CPU backend with its slots bound.
+    env = GetUpVectorEnv("GetUp-LOO-Nugus-v0", num_envs=12, **TINY)
+    env.reset(seed=0)
+    env.core.backend.can_switch_robots = False
+    before = env.core.ctrl.copy()
+    with pytest.raises(ValueError, match="binds each slot to one robot.*backend='mujoco'"):
+        env.reset(options={"robot": "wolfgang"})
+    assert np.array_equal(env.core.ctrl, before)  # nothing was written
+    obs, info = env.reset()  # each slot as its own robot still works
+    assert obs.shape == (12, 27)
+
+
 def test_domain_randomization_perturbs_model_fields_within_bounds():
     env = GetUpVectorEnv("GetUp-Bez3-v0", num_envs=4, **TINY)
     env.reset(seed=0)

@@ -245,6 +245,26 @@ def test_self_contact_sensor_overflow_names_its_setting():
         be.advance(np.arange(2), 1)
 
 
+def test_epa_horizon_overflow_fails_its_world_and_warns(monkeypatch):
+    """EPA's horizon is a fixed MuJoCo-Warp buffer: its overflow fails the world, warns, never raises."""
+    from mujoco_warp import OverflowType
+
+    be, c = _overflow_backend([0, 1])
+    step = be._physics_step
+
+    def epa_in_world_1(r, sensors=True):
+        step(r, sensors)
+        be._d[r].overflow.numpy()[1] |= int(OverflowType.EPA_HORIZON)  # a view on Warp's CPU device
+
+    monkeypatch.setattr(be, "_physics_step", epa_in_world_1)
+    with pytest.warns(RuntimeWarning, match=r"EPA horizon .* in step 1 for bez1.*step failed"):
+        _, ok = be.step(c, c, 2, (1, 2))
+    assert ok.tolist() == [True, False]
+    flags = np.array([[int(OverflowType.EPA_HORIZON | OverflowType.NEFC), 70, 0, 0]])
+    with pytest.warns(RuntimeWarning, match="EPA"), pytest.raises(RuntimeError, match="njmax"):
+        be._raise_overflow(flags, "step 2", "step 2")  # with a raising overflow it still raises
+
+
 def test_buffer_sizes_bound_the_sensor_by_the_contact_buffer(monkeypatch):
     from getup_bench.backends.warp import ENV_CONTACT_MAXMATCH, buffer_sizes
 

@@ -66,8 +66,11 @@ ENV_CHECK_IDS = "GETUP_BENCH_WARP_CHECK_IDS"  # bounds-check slot ids given as C
 BUFFER_MARGIN = 2.0  # contact/constraint buffers = measured peak x margin
 
 if _IMPORT_ERROR is None:
-    # Overflows that make results wrong (solver iteration limits are not errors).
-    _OVERFLOW_MASK = int(
+    # Overflows that make results wrong (solver iteration limits are not errors). All of them
+    # fail the world's step; all but EPA_HORIZON also raise, naming the buffer to raise. EPA's
+    # horizon is a fixed MuJoCo-Warp buffer (no setting): a convex pair that overflows it loses
+    # its contact, so that world's step fails (its episode ends as unstable) with a warning.
+    _RAISING_OVERFLOWS = int(
         OverflowType.NEFC
         | OverflowType.NJMAX_NNZ
         | OverflowType.BROADPHASE
@@ -75,6 +78,7 @@ if _IMPORT_ERROR is None:
         | OverflowType.CCD
         | OverflowType.CONTACT_MATCH
     )
+    _OVERFLOW_MASK = _RAISING_OVERFLOWS | int(OverflowType.EPA_HORIZON)
 
     @wp.kernel
     def _ramp_kernel(
@@ -499,7 +503,8 @@ class WarpBackend(Backend):
         self._check_pending(keep=0, detected="check_overflow()")
 
     def _raise_overflow(self, flags: np.ndarray, call: str, detected: str) -> None:
-        """Raise the overflow error for ``flags`` (rows as in ``_overflow_kernel``) if any is set."""
+        """Raise the overflow error for ``flags`` (rows as in ``_overflow_kernel``) if any is set
+        (an EPA horizon overflow alone only warns: there is no buffer setting to raise)."""
         if not flags[:, 0].any():
             return
         lines = []
@@ -528,6 +533,21 @@ class WarpBackend(Backend):
                     f"raise contact_maxmatch= (or {ENV_CONTACT_MAXMATCH})"
                 )
         where = call if detected == call else f"{call} (detected in {detected})"
+        epa = [self.robots[r].name for r in np.flatnonzero(flags[:, 0] & int(OverflowType.EPA_HORIZON))]
+        if epa:
+            warnings.warn(
+                f"MuJoCo-Warp's EPA horizon (a fixed buffer) overflowed in {where} for "
+                f"{', '.join(epa)}: a convex contact was dropped; "
+                + (
+                    "the reset worlds' physics step ran without it"
+                    if call.startswith("advance")
+                    else "those worlds' step failed (their episodes end as unstable)"
+                ),
+                RuntimeWarning,
+                stacklevel=3,
+            )
+        if not lines:
+            return
         raise RuntimeError(
             f"MuJoCo-Warp buffer overflow in {where}, results of that call are wrong:\n  - "
             + "\n  - ".join(lines)

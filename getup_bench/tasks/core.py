@@ -109,7 +109,12 @@ class GetUpCore:
         hi = np.stack([r.pitch_ctrlrange[:, 1] for r in self.robots])
         self._ctrl_lo, self._ctrl_hi = backend.asarray(lo, f64), backend.asarray(hi, f64)
         self._nominal_h = backend.asarray([r.nominal_head_height for r in self.robots], f64)
-        self._nominal_fields = [backend.default_model_fields(i) for i in range(len(self.robots))]
+        # On the backend's device once: each reset tiles them there (a host array would be a
+        # blocking host-to-device copy per field and reset on CUDA).
+        self._nominal_fields = [
+            {k: backend.asarray(v, f64) for k, v in backend.default_model_fields(i).items()}
+            for i in range(len(self.robots))
+        ]
         self._torso_len = [torso_length(r) for r in self.robots]
         zeros = lambda *s: xp.zeros(s, dtype=f64, device=dev) if _is_torch(xp) else np.zeros(s)  # noqa: E731
         self.ctrl = zeros(n, 5)
@@ -149,6 +154,8 @@ class GetUpCore:
                 robots = self.sampler.integers(len(self.robots), (k,))
             else:
                 robots = self.robot_of(ids)
+        elif not be.can_switch_robots and len(self.robots) > 1:
+            self._check_bound_robots(ids, robots)
         robots = be.asarray(robots, xp.int64)
         single = len(self.robots) == 1  # every slot is robot 0: no nonzero() (a device sync)
         for r in range(len(self.robots)):
@@ -184,14 +191,27 @@ class GetUpCore:
         off = None if self.imu_rotation is None else self.imu_rotation[ids]
         return sem.observation(now, now, now.q, self.ctrl[ids], self.prev_action[ids], off, self.sem)
 
+    def _check_bound_robots(self, ids, robots) -> None:
+        """Explicit ``robots`` on a backend whose slots are bound to robots must be the slots' own."""
+        own = _to_np(self.robot_of(ids)).astype(np.int64)
+        want = np.broadcast_to(np.asarray(_to_np(robots), np.int64).reshape(-1), own.shape)
+        if (bad := np.flatnonzero(own != want)).size:
+            j = int(bad[0])
+            raise ValueError(
+                f"the {self.backend.name} backend binds each slot to one robot: slot "
+                f"{int(_to_np(ids)[j])} is {self.robot_names[own[j]]}, not {self.robot_names[want[j]]} "
+                f"({bad.size} slot(s) asked for another robot). Reset slots as their own robot "
+                "(options without 'robot'), use a task of that robot alone, or backend='mujoco', "
+                "whose slots can switch robots"
+            )
+
     def _sample_fields(self, r: int, k: int) -> dict:
         """Domain-randomized model fields for ``k`` slots of robot ``r`` (see DomainRandomization)."""
         nominal, dr, u = self._nominal_fields[r], self.dr, self.sampler.uniform
-        be, xp = self.backend, self.xp
-        f = {
-            name: be.asarray(np.broadcast_to(v, (k, *v.shape)).copy(), xp.float64)
-            for name, v in nominal.items()
-        }
+        if _is_torch(self.xp):
+            f = {name: v.expand(k, *v.shape).clone() for name, v in nominal.items()}
+        else:
+            f = {name: np.tile(v, (k,) + (1,) * v.ndim) for name, v in nominal.items()}
         nbody = nominal["body_mass"].shape[0]
         scale = u(1 - dr.mass, 1 + dr.mass, (k, nbody))
         f["body_mass"] = f["body_mass"] * scale
