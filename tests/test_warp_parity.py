@@ -12,7 +12,8 @@ maximum would need a tolerance so wide it could not catch anything by step 20. S
   mapping or model field moves q by 1e-2 rad or more within one step;
 * for 20 control steps, terminations must be identical, the *median* over worlds of the scaled
   positional error (q, trunk angles, head height) must stay below 0.02 (measured: <= 7.5e-4), and
-  each world's return must agree to 2 % (measured: <= 0.4 %) -- chaos in one world of four cannot
+  each world's return must agree to 2 % (measured: <= 0.4 %; the official sigmaban allows one
+  world 10 %, see its test, and its median world 2 %) -- chaos in one world of four cannot
   break these, a systematic error does;
 * ``test_parity_check_detects_a_mismatch`` plants a 20 % servo-gain error on the warp side and
   asserts that the same checks fail, so the comparison is not vacuous.
@@ -98,17 +99,19 @@ def rollout_pair(robot, device: str = "cpu", gain_scale: float = 1.0, nsteps: in
         ret_cpu += np.where(alive, r_cpu.reward, 0.0)
         ret_gpu += np.where(alive, r_gpu.reward.cpu().numpy(), 0.0)
         alive &= ~r_cpu.terminated
-    out["return_rel"] = float(np.max(np.abs(ret_cpu - ret_gpu) / np.maximum(np.abs(ret_cpu), 1.0)))
+    rel = np.abs(ret_cpu - ret_gpu) / np.maximum(np.abs(ret_cpu), 1.0)
+    out["return_rel"], out["return_rel_median"] = float(rel.max()), float(np.median(rel))
     out["seconds"] = time.perf_counter() - t0
     return out
 
 
-def assert_parity(out: dict) -> None:
+def assert_parity(out: dict, max_return_rel: float = TOL_RETURN) -> None:
     assert out["reset"] < TOL_RESET, out
     assert out["first"] < TOL_FIRST, out
     assert out["term_mismatch"] == 0, out
     assert max(out["pos_median"]) < TOL_POS_MEDIAN, out
-    assert out["return_rel"] < TOL_RETURN, out
+    assert out["return_rel_median"] < TOL_RETURN, out
+    assert out["return_rel"] < max_return_rel, out
 
 
 SLOW_ROBOTS = [r for r in BUILTIN_ROBOTS if r not in FAST_ROBOTS]
@@ -125,6 +128,16 @@ def test_official_wolfgang_parity(uhg_dir):
     robot = load("uhg:wolfgang", assets_dir=uhg_dir)
     assert robot.model.opt.noslip_iterations == 0
     assert_parity(rollout_pair(robot))
+
+
+def test_official_sigmaban_parity(uhg_dir):
+    """As above, but one world's return may differ by up to 10 %: on this model's meshes a
+    self-contact can begin one physics step apart on the two backends, and the reward's collision
+    term exp(-F) jumps from 1 to about 0 at onset (F ~ 60 N). Measured: 7.3 % in 1 of 4 worlds,
+    median 3e-7, positional median 1.7e-4. A systematic error still moves the median."""
+    robot = load("uhg:sigmaban", assets_dir=uhg_dir)
+    assert robot.model.opt.noslip_iterations == 0
+    assert_parity(rollout_pair(robot), max_return_rel=0.1)
 
 
 def test_parity_check_detects_a_mismatch():
