@@ -39,7 +39,7 @@ from getup_bench.tasks.spec import NO_RANDOMIZATION  # noqa: E402
 
 N_ENVS = 4
 N_STEPS = 20
-FAST_ROBOTS = ("bez1", "wolfgang")  # the rest run under -m slow (Warp CPU compile, see docs/performance.md)
+FAST_ROBOTS = ("bez1", "wolfgang")  # the CUDA (-m gpu) and other checks use these two
 # Observation layout (semantics.observation): q, qdot, ctrl, trunk rpy, gyro, head height, prev action.
 OBS_SCALE = np.concatenate(
     [np.ones(5), np.full(5, 10.0), np.ones(5), np.ones(3), np.full(3, 5.0), [0.5], np.ones(5)]
@@ -114,12 +114,7 @@ def assert_parity(out: dict, max_return_rel: float = TOL_RETURN) -> None:
     assert out["return_rel"] < max_return_rel, out
 
 
-SLOW_ROBOTS = [r for r in BUILTIN_ROBOTS if r not in FAST_ROBOTS]
-
-
-@pytest.mark.parametrize(
-    "name", [*FAST_ROBOTS, *(pytest.param(r, marks=pytest.mark.slow) for r in SLOW_ROBOTS)]
-)
+@pytest.mark.parametrize("name", BUILTIN_ROBOTS)  # every built-in robot, in the default (CI) run
 def test_builtin_parity_warp_cpu(name):
     assert_parity(rollout_pair(builtin(name)))
 
