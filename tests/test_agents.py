@@ -502,6 +502,42 @@ def test_set_overrides_are_typed_like_the_preset():
         crossq.set_overrides(["learning_starts=abc"], "fast")
 
 
+def test_result_holds_earlier_commands_seeds_while_a_run_goes(tmp_path, monkeypatch):
+    import getup_bench.agents.run as run_mod
+
+    base = ["run", "--agent", "zero", "--task", TASK, "--out", str(tmp_path), *QUICK]
+    assert main([*base, "--seeds", "0-1"]) == 0
+    real = run_mod.evaluate_seed
+
+    def killed_at_seed_3(policy, spec, seed, *args):
+        if seed == 3:
+            raise KeyboardInterrupt  # the process dies after seed 2's result was written
+        return real(policy, spec, seed, *args)
+
+    monkeypatch.setattr(run_mod, "evaluate_seed", killed_at_seed_3)
+    with pytest.raises(KeyboardInterrupt):
+        main([*base, "--seeds", "2-3"])
+    res = load_result(tmp_path / TASK / "zero-default" / "result.json")
+    assert [s["seed"] for s in res["seeds"]] == [0, 1, 2]
+
+
+def test_eval_video_failure_keeps_the_evaluation(tmp_path, monkeypatch, capsys):
+    import getup_bench.agents.video as video
+    from getup_bench.robots.render import RenderError
+
+    def no_gl(*args, **kwargs):
+        raise RenderError("no OpenGL backend worked (tried MUJOCO_GL=egl, osmesa)")
+
+    monkeypatch.setattr(video, "record_video", no_gl)
+    out = tmp_path / "r.json"
+    policy = next((Path(__file__).parents[1] / "leaderboards" / "policies").glob("*.onnx"))
+    argv = ["eval", "--policy", str(policy), "--task", TASK, "--video", str(tmp_path / "v.mp4")]
+    assert main([*argv, "--out", str(out), "--eval-episodes", "2"]) == 2
+    assert "--video: no OpenGL" in capsys.readouterr().err and load_result(out)["seeds"]
+    with pytest.raises(SystemExit):  # refused by argparse, not an IndexError
+        main([*argv, "--eval-episodes", "0"])
+
+
 @pytest.mark.slow
 def test_video_of_eval_episodes(tmp_path):
     pytest.importorskip("imageio_ffmpeg")

@@ -386,6 +386,17 @@ def _seed_list(seeds: Sequence[int]) -> str:
     return ",".join(map(str, seeds))
 
 
+def _other_seeds(root: Path, seeds: Sequence[int], steps: int) -> tuple[list[dict], list[int]]:
+    """Finished seeds of ``root`` outside ``seeds``: those trained for ``steps``, and the others' ids."""
+    others = {k: ev for k, ev in _finished_seeds(root).items() if k not in seeds}
+    same = sorted(k for k, ev in others.items() if trained_budget(ev) == steps)
+    return [others[k] for k in same], sorted(set(others) - set(same))
+
+
+def _by_seed(evals: list[dict]) -> list[dict]:
+    return sorted(evals, key=lambda ev: ev["seed"])
+
+
 def _check_budgets(root: Path, finished: dict[int, dict], seeds: Sequence[int], steps: int, extend: bool):
     """Without --extend, a finished seed of this command must have trained for ``steps``."""
     if extend:
@@ -460,19 +471,23 @@ def run(cfg: RunConfig, log=print) -> dict:
         log(
             f"seed {seed}: {rates} ({ev['env_steps']} steps, train {train_s} s, eval {ev['eval_wall_time_s']:.0f} s)"
         )
-        write_result(root / "result.json", _result(cfg, agent, spec, settings, evals, root, started))
-    others = {k: ev for k, ev in _finished_seeds(root).items() if k not in cfg.seeds}
-    if others:  # the result holds every finished seed of the run, not only this command's
-        same = sorted(k for k, ev in others.items() if trained_budget(ev) == steps)
-        evals += [others[k] for k in same]
+        # Every write holds the seeds other commands finished (re-read: a process beside this one
+        # may have finished one since), so a kill or a compare mid-run never sees fewer seeds.
+        kept = _other_seeds(root, cfg.seeds, steps)[0]
+        write_result(
+            root / "result.json", _result(cfg, agent, spec, settings, _by_seed(evals + kept), root, started)
+        )
+    kept, short = _other_seeds(root, cfg.seeds, steps)
+    if kept or short:  # the result holds every finished seed of the run, not only this command's
+        same = [ev["seed"] for ev in kept]
+        evals = _by_seed(evals + kept)
         if same:
             log(f"seeds {_seed_list(same)}: finished earlier (not in --seeds), included in the result")
-        if short := sorted(set(others) - set(same)):
+        if short:
             log(
                 f"seeds {_seed_list(short)}: trained for fewer than {steps} steps, not in the result "
                 f"(--seeds {_seed_list(short)} --extend trains them on)"
             )
-        evals.sort(key=lambda ev: ev["seed"])
     result = _result(cfg, agent, spec, settings, evals, root, started)
     write_result(root / "result.json", result)
     if cfg.video is not None:
@@ -521,9 +536,14 @@ def evaluate_file(
     seed: int = 0,
     episodes: int | None = None,
     video: Path | None = None,
+    out: Path | None = None,
     log=print,
 ) -> dict:
-    """Evaluate an exported ONNX policy on ``task``; returns a validated one-seed result."""
+    """Evaluate an exported ONNX policy on ``task``; returns a validated one-seed result.
+
+    With ``out``, the result is written there before any ``video`` is rendered (a failed render
+    loses no evaluation).
+    """
     import hashlib
 
     from getup_bench.agents.baselines import OnnxPolicy
@@ -543,6 +563,8 @@ def evaluate_file(
     extra = {"eval_backend": "mujoco", "eval_episodes_per_robot": ran.pop() if len(ran) == 1 else sorted(ran)}
     notes = [f"evaluation of an exported policy file; seed {seed} is the label given with --seed"]
     result = build_result(spec, agent, None, hp, "mujoco", "cpu", [ev], None, extra, notes)
+    if out is not None:
+        write_result(out, result)
     if video is not None:
         from getup_bench.agents.video import record_video
 

@@ -7,13 +7,15 @@ import sys
 from pathlib import Path
 
 from getup_bench.cli import CliError
+from getup_bench.cli.run import _positive
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
     from getup_bench.agents.base import AgentError
     from getup_bench.agents.run import evaluate_file
     from getup_bench.cli.run import _summary_lines
-    from getup_bench.results import ResultError, write_result
+    from getup_bench.results import ResultError
+    from getup_bench.robots.render import RenderError
     from getup_bench.tasks.registry import UnknownTaskError
 
     try:
@@ -24,12 +26,18 @@ def cmd_eval(args: argparse.Namespace) -> int:
             seed=args.seed,
             episodes=args.eval_episodes,
             video=Path(args.video) if args.video else None,
+            out=Path(args.out) if args.out else None,
             log=lambda msg: print(msg, file=sys.stderr),
         )
-        if args.out:
-            write_result(args.out, result)
     except (AgentError, UnknownTaskError, ResultError) as exc:
         raise CliError(str(exc)) from None
+    except RenderError as exc:
+        kept = (
+            f"; the evaluation was written to {args.out}"
+            if args.out
+            else " (add --out to keep the evaluation)"
+        )
+        raise CliError(f"--video: {exc}{kept}") from None
     print("\n".join(_summary_lines(result)))
     if args.out:
         print(f"result: {args.out}")
@@ -53,5 +61,5 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="training seed of the policy, recorded in the result")
     p.add_argument("--video", help="also render a few evaluation episodes to this mp4")
     p.add_argument("--out", help="write the result JSON here")
-    p.add_argument("--eval-episodes", type=int, help=argparse.SUPPRESS)  # quick tests only
+    p.add_argument("--eval-episodes", type=_positive, help=argparse.SUPPRESS)  # quick tests only
     p.set_defaults(func=cmd_eval)

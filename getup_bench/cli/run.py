@@ -23,6 +23,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from getup_bench.agents.base import AgentError
     from getup_bench.agents.run import RunConfig, RunError, parse_seeds, run, run_dir
     from getup_bench.results import ResultError
+    from getup_bench.robots.render import RenderError
     from getup_bench.tasks.registry import UnknownTaskError
 
     log = lambda msg: print(msg, file=sys.stderr)  # noqa: E731 - progress on stderr, summary on stdout
@@ -47,6 +48,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         result = run(cfg, log=log)
     except (AgentError, RunError, UnknownTaskError, ResultError) as exc:
         raise CliError(str(exc)) from None
+    except RenderError as exc:  # raised after result.json was written
+        raise CliError(f"--video: {exc}; the run's result.json was written before rendering") from None
     root = run_dir(cfg.out, result["task"]["id"], result["agent"]["name"], result["agent"]["preset"])
     print("\n".join(_summary_lines(result)))
     print(f"result: {root / 'result.json'}")
