@@ -502,6 +502,23 @@ def test_set_overrides_are_typed_like_the_preset():
         crossq.set_overrides(["learning_starts=abc"], "fast")
 
 
+@pytest.mark.parametrize("agent", ["sac", "tqc", "ppo", "random"])
+def test_each_agent_runs_the_whole_pipeline(agent, tiny_presets, tmp_path, capsys):
+    """train -> eval -> result valid against the schema -> compare, for every agent (crossq above)."""
+    out = tmp_path / "runs"
+    preset = [] if agent == "random" else ["--preset", "tiny"]
+    argv = ["run", "--agent", agent, *preset, "--task", TASK, "--out", str(out), "--seeds", "0-1", *QUICK]
+    assert main(argv) == 0
+    (path,) = (out / TASK).glob(f"{agent}-*/result.json")
+    res = load_result(path)  # validates against the schema
+    assert [s["seed"] for s in res["seeds"]] == [0, 1] and res["agent"]["name"] == agent
+    assert res["summary"]["sigmaban"]["n_seeds"] == 2
+    assert main(["run", "--agent", "zero", "--task", TASK, "--out", str(out), "--seeds", "0-1", *QUICK]) == 0
+    capsys.readouterr()
+    assert main(["compare", str(path), str(out / TASK / "zero-default" / "result.json")]) == 0
+    assert "sigmaban" in capsys.readouterr().out
+
+
 def test_result_holds_earlier_commands_seeds_while_a_run_goes(tmp_path, monkeypatch):
     import getup_bench.agents.run as run_mod
 
@@ -538,8 +555,7 @@ def test_eval_video_failure_keeps_the_evaluation(tmp_path, monkeypatch, capsys):
         main([*argv, "--eval-episodes", "0"])
 
 
-@pytest.mark.slow
-def test_video_of_eval_episodes(tmp_path):
+def test_video_of_eval_episodes(tmp_path):  # headless (EGL/OSMesa), in the default run
     pytest.importorskip("imageio_ffmpeg")
     from getup_bench.agents.video import record_video
     from getup_bench.robots.render import RenderError
@@ -554,7 +570,6 @@ def test_video_of_eval_episodes(tmp_path):
     assert reader.count_frames() >= 20 and reader.get_data(0).shape[2] == 3
 
 
-@pytest.mark.slow
 def test_ppo_on_warp_cpu(tiny_presets, tmp_path):
     pytest.importorskip("mujoco_warp")
     pytest.importorskip("getup_bench.backends.warp")
