@@ -273,6 +273,20 @@ def test_epa_horizon_overflow_fails_its_world_and_warns(monkeypatch):
         be._raise_overflow(flags, "step 2", "step 2")  # with a raising overflow it still raises
 
 
+def test_state_beyond_mujocos_limit_fails_the_world_as_on_the_cpu(monkeypatch):
+    """A finite qvel above mjMAXVAL (1e10), where CPU MuJoCo's warning reset fails the world."""
+    be, c = _overflow_backend([0, 1])
+    step = be._physics_step
+
+    def huge_qvel_in_world_1(r, sensors=True):
+        step(r, sensors)
+        be._d[r].qvel.numpy()[1, 0] = 2e10  # a view on Warp's CPU device
+
+    monkeypatch.setattr(be, "_physics_step", huge_qvel_in_world_1)
+    _, ok = be.step(c, c, 2, (1, 2))
+    assert ok.tolist() == [True, False]
+
+
 def test_buffer_sizes_bound_the_sensor_by_the_contact_buffer(monkeypatch):
     from getup_bench.backends.warp import ENV_CONTACT_MAXMATCH, buffer_sizes
 

@@ -66,6 +66,7 @@ ENV_CHECK_IDS = "GETUP_BENCH_WARP_CHECK_IDS"  # bounds-check slot ids given as C
 BUFFER_MARGIN = 2.0  # contact/constraint buffers = measured peak x margin
 
 if _IMPORT_ERROR is None:
+    MJ_MAXVAL = wp.constant(1e10)  # MuJoCo's mjMAXVAL: larger state values trigger its warning reset
     # Overflows that make results wrong (solver iteration limits are not errors). All of them
     # fail the world's step; all but EPA_HORIZON also raise, naming the buffer to raise. EPA's
     # horizon is a fixed MuJoCo-Warp buffer (no setting): a convex pair that overflows it loses
@@ -110,17 +111,22 @@ if _IMPORT_ERROR is None:
     def _finite_kernel(
         qpos: wp.array2d(dtype=float),
         qvel: wp.array2d(dtype=float),
+        qacc: wp.array2d(dtype=float),
         blocks: wp.array3d(dtype=float),
         offset: int,
         ok: wp.array(dtype=wp.int32),
     ):
+        # As MuJoCo's mj_checkPos/Vel/Acc, whose warning reset fails the world on the CPU
+        # backend: non-finite or larger than mjMAXVAL (1e10) in qpos, qvel or qacc.
         w = wp.tid()
         good = int(1)  # noqa: UP018 - a mutable Warp variable, not a constant
         for i in range(qpos.shape[1]):
-            if not wp.isfinite(qpos[w, i]):
+            if not wp.isfinite(qpos[w, i]) or wp.abs(qpos[w, i]) > MJ_MAXVAL:
                 good = 0
         for i in range(qvel.shape[1]):
-            if not wp.isfinite(qvel[w, i]):
+            if not wp.isfinite(qvel[w, i]) or wp.abs(qvel[w, i]) > MJ_MAXVAL:
+                good = 0
+            if not wp.isfinite(qacc[w, i]) or wp.abs(qacc[w, i]) > MJ_MAXVAL:
                 good = 0
         for t in range(blocks.shape[0]):
             for k in range(blocks.shape[2]):
@@ -666,7 +672,7 @@ class WarpBackend(Backend):
                 dim=(d.nworld, BLOCK_SIZE),
                 inputs=[d.sensordata, robot.block_start, off, 0, self._block],
             )
-            wp.launch(_finite_kernel, dim=d.nworld, inputs=[d.qpos, d.qvel, out, off, self._ok])
+            wp.launch(_finite_kernel, dim=d.nworld, inputs=[d.qpos, d.qvel, d.qacc, out, off, self._ok])
             self._launch_overflow(r, is_step=True)  # after _finite_kernel: may clear its ok
 
     def read(self):
