@@ -538,6 +538,18 @@ def test_result_holds_earlier_commands_seeds_while_a_run_goes(tmp_path, monkeypa
     assert [s["seed"] for s in res["seeds"]] == [0, 1, 2]
 
 
+def test_a_seed_another_process_trains_is_refused(tmp_path, capsys):
+    fcntl = pytest.importorskip("fcntl")
+    sd = tmp_path / TASK / "zero-default" / "seed-0"
+    sd.mkdir(parents=True)
+    base = ["run", "--agent", "zero", "--task", TASK, "--out", str(tmp_path), "--seeds", "0", *QUICK]
+    with open(sd / ".lock", "a") as held:  # what a process training seed 0 holds
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        assert main(base) == 2
+        assert "seed 0 in" in capsys.readouterr().err and not (sd / "eval.json").exists()
+    assert main(base) == 0 and (sd / "eval.json").exists()  # released: it runs
+
+
 def test_eval_video_failure_keeps_the_evaluation(tmp_path, monkeypatch, capsys):
     import getup_bench.agents.video as video
     from getup_bench.robots.render import RenderError

@@ -372,6 +372,30 @@ def evaluated_banks(spec: TaskSpec, evals: Sequence[dict], root: Path | None = N
     return banks
 
 
+@contextlib.contextmanager
+def _seed_lock(sd: Path, seed: int):
+    """Hold ``sd/.lock`` while a seed trains and evaluates: a second process on the same seed
+    (the side-by-side workflow with overlapping --seeds) is refused instead of training it twice."""
+    sd.mkdir(parents=True, exist_ok=True)
+    with open(sd / ".lock", "a") as handle:
+        try:
+            import fcntl
+        except ImportError:  # not POSIX: no lock
+            yield
+            return
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RunError(
+                f"seed {seed} in {sd.parent} is being trained by another process (it holds "
+                f"{sd / '.lock'}); give each process its own --seeds, or wait for it to finish"
+            ) from None
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
 def _finished_seeds(root: Path) -> dict[int, dict]:
     """``{seed: eval.json record}`` of every evaluated seed in the run folder."""
     found = {}
@@ -459,10 +483,14 @@ def run(cfg: RunConfig, log=print) -> dict:
             log(f"seed {seed}: finished earlier ({eval_file}), skipping")
             evals.append(finished[seed])
             continue
-        sd.mkdir(parents=True, exist_ok=True)
-        policy, train = train_seed(agent, cfg, spec, preset, steps, backend, seed, sd)
-        ev = evaluate_seed(policy, spec, seed, train, cfg.eval_episodes)
-        atomic_write_json(eval_file, ev)
+        with _seed_lock(sd, seed):
+            if eval_file.exists() and trained_budget(done := read_eval(eval_file)) == steps:
+                log(f"seed {seed}: finished by another process meanwhile ({eval_file}), skipping")
+                evals.append(done)
+                continue
+            policy, train = train_seed(agent, cfg, spec, preset, steps, backend, seed, sd)
+            ev = evaluate_seed(policy, spec, seed, train, cfg.eval_episodes)
+            atomic_write_json(eval_file, ev)
         evals.append(ev)
         if first_policy is None:
             first_policy = policy
