@@ -538,6 +538,78 @@ def test_result_holds_earlier_commands_seeds_while_a_run_goes(tmp_path, monkeypa
     assert [s["seed"] for s in res["seeds"]] == [0, 1, 2]
 
 
+def test_result_keeps_finished_seeds_of_this_command_not_reached_yet(tmp_path, monkeypatch):
+    import getup_bench.agents.run as run_mod
+
+    base = ["run", "--agent", "zero", "--task", TASK, "--out", str(tmp_path), *QUICK]
+    assert main([*base, "--seeds", "2"]) == 0
+    real = run_mod.evaluate_seed
+
+    def killed_at_seed_1(policy, spec, seed, *args):
+        if seed == 1:
+            raise KeyboardInterrupt
+        return real(policy, spec, seed, *args)
+
+    monkeypatch.setattr(run_mod, "evaluate_seed", killed_at_seed_1)
+    with pytest.raises(KeyboardInterrupt):
+        main([*base, "--seeds", "0-2"])  # seed 2 is finished but not reached when seed 1 dies
+    res = load_result(tmp_path / TASK / "zero-default" / "result.json")
+    assert [s["seed"] for s in res["seeds"]] == [0, 2]
+
+
+def test_a_seed_finished_meanwhile_with_another_budget_is_refused(tmp_path, monkeypatch, capsys):
+    import shutil
+
+    import getup_bench.agents.run as run_mod
+
+    other = tmp_path / "other"
+    assert (
+        main(
+            [
+                "run",
+                "--agent",
+                "zero",
+                "--task",
+                TASK,
+                "--out",
+                str(other),
+                "--seeds",
+                "1",
+                "--steps",
+                "2000",
+                *QUICK,
+            ]
+        )
+        == 0
+    )
+    root = tmp_path / "runs" / TASK / "zero-default"
+    real = run_mod.evaluate_seed
+
+    def other_process_finishes_seed_1(policy, spec, seed, *args):
+        ev = real(policy, spec, seed, *args)
+        if seed == 0:  # meanwhile, another process trained seed 1 for 2000 steps
+            (root / "seed-1").mkdir(parents=True)
+            shutil.copy(other / TASK / "zero-default" / "seed-1" / "eval.json", root / "seed-1" / "eval.json")
+        return ev
+
+    monkeypatch.setattr(run_mod, "evaluate_seed", other_process_finishes_seed_1)
+    argv = [
+        "run",
+        "--agent",
+        "zero",
+        "--task",
+        TASK,
+        "--out",
+        str(tmp_path / "runs"),
+        "--seeds",
+        "0-1",
+        *QUICK,
+    ]
+    assert main([*argv, "--steps", "1000"]) == 2
+    assert "trained for 2000 steps by another process meanwhile, not 1000" in capsys.readouterr().err
+    assert [s["seed"] for s in load_result(root / "result.json")["seeds"]] == [0]  # never mixed
+
+
 def test_a_seed_another_process_trains_is_refused(tmp_path, capsys):
     fcntl = pytest.importorskip("fcntl")
     sd = tmp_path / TASK / "zero-default" / "seed-0"

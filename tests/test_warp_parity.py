@@ -265,7 +265,7 @@ def test_epa_horizon_overflow_fails_its_world_and_warns(monkeypatch):
         be._d[r].overflow.numpy()[1] |= int(OverflowType.EPA_HORIZON)  # a view on Warp's CPU device
 
     monkeypatch.setattr(be, "_physics_step", epa_in_world_1)
-    with pytest.warns(RuntimeWarning, match=r"EPA horizon .* in step 1 for bez1.*step failed"):
+    with pytest.warns(RuntimeWarning, match=r"EPA horizon .* in a step for bez1.*step failed"):
         _, ok = be.step(c, c, 2, (1, 2))
     assert ok.tolist() == [True, False]
     flags = np.array([[int(OverflowType.EPA_HORIZON | OverflowType.NEFC), 70, 0, 0]])

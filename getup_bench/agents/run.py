@@ -402,7 +402,12 @@ def _finished_seeds(root: Path) -> dict[int, dict]:
     for path in root.glob("seed-*/eval.json"):
         name = path.parent.name.removeprefix("seed-")
         if name.isdigit():
-            found[int(name)] = read_eval(path)
+            try:
+                found[int(name)] = read_eval(path)
+            except RunError:
+                if path.exists():
+                    raise
+                # moved away since the glob (another process's --extend reopened it)
     return found
 
 
@@ -411,7 +416,7 @@ def _seed_list(seeds: Sequence[int]) -> str:
 
 
 def _other_seeds(root: Path, seeds: Sequence[int], steps: int) -> tuple[list[dict], list[int]]:
-    """Finished seeds of ``root`` outside ``seeds``: those trained for ``steps``, and the others' ids."""
+    """Finished seeds of ``root`` not in ``seeds``: those trained for ``steps``, and the others' ids."""
     others = {k: ev for k, ev in _finished_seeds(root).items() if k not in seeds}
     same = sorted(k for k, ev in others.items() if trained_budget(ev) == steps)
     return [others[k] for k in same], sorted(set(others) - set(same))
@@ -476,18 +481,27 @@ def run(cfg: RunConfig, log=print) -> dict:
     for seed in cfg.seeds:
         sd = root / f"seed-{seed}"
         eval_file = sd / "eval.json"
-        if seed in finished and cfg.extend and (done := _reopen_seed(sd, finished[seed], steps)) is not None:
-            log(f"seed {seed}: extending from {done} to {steps} steps (earlier evaluation kept)")
-            del finished[seed]
-        if seed in finished:
+        if seed in finished and trained_budget(finished[seed]) >= steps:
             log(f"seed {seed}: finished earlier ({eval_file}), skipping")
             evals.append(finished[seed])
             continue
         with _seed_lock(sd, seed):
-            if eval_file.exists() and trained_budget(done := read_eval(eval_file)) == steps:
-                log(f"seed {seed}: finished by another process meanwhile ({eval_file}), skipping")
-                evals.append(done)
+            # Re-read under the lock: another process may have finished or extended it meanwhile.
+            current = read_eval(eval_file) if eval_file.exists() else None
+            if current is not None and (budget := trained_budget(current)) == steps:
+                log(f"seed {seed}: finished meanwhile ({eval_file}), skipping")
+                evals.append(current)
                 continue
+            if current is not None and not (cfg.extend and budget < steps):
+                raise RunError(
+                    f"seed {seed} in {root} was trained for {budget} steps by another process "
+                    f"meanwhile, not {steps}; rerun with --steps {budget}"
+                    + (" or --extend" if budget < steps else "")
+                )
+            if current is not None:
+                log(
+                    f"seed {seed}: extending from {_reopen_seed(sd, current, steps)} to {steps} steps (earlier evaluation kept)"
+                )
             policy, train = train_seed(agent, cfg, spec, preset, steps, backend, seed, sd)
             ev = evaluate_seed(policy, spec, seed, train, cfg.eval_episodes)
             atomic_write_json(eval_file, ev)
@@ -499,9 +513,10 @@ def run(cfg: RunConfig, log=print) -> dict:
         log(
             f"seed {seed}: {rates} ({ev['env_steps']} steps, train {train_s} s, eval {ev['eval_wall_time_s']:.0f} s)"
         )
-        # Every write holds the seeds other commands finished (re-read: a process beside this one
-        # may have finished one since), so a kill or a compare mid-run never sees fewer seeds.
-        kept = _other_seeds(root, cfg.seeds, steps)[0]
+        # Every write holds every seed finished so far in the folder, re-read (a process beside
+        # this one, or this command's seeds not reached yet), so a kill or a compare mid-run never
+        # sees fewer seeds than before.
+        kept = _other_seeds(root, [e["seed"] for e in evals], steps)[0]
         write_result(
             root / "result.json", _result(cfg, agent, spec, settings, _by_seed(evals + kept), root, started)
         )

@@ -542,7 +542,9 @@ class WarpBackend(Backend):
         epa = [self.robots[r].name for r in np.flatnonzero(flags[:, 0] & int(OverflowType.EPA_HORIZON))]
         if epa:
             warnings.warn(
-                f"MuJoCo-Warp's EPA horizon (a fixed buffer) overflowed in {where} for "
+                # no step number in the text: one registry entry per robot set, not per step
+                f"MuJoCo-Warp's EPA horizon (a fixed buffer) overflowed in a "
+                f"{'reset' if call.startswith('advance') else 'step'} for "
                 f"{', '.join(epa)}: a convex contact was dropped; "
                 + (
                     "the reset worlds' physics step ran without it"
