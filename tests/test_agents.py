@@ -519,42 +519,32 @@ def test_each_agent_runs_the_whole_pipeline(agent, tiny_presets, tmp_path, capsy
     assert "sigmaban" in capsys.readouterr().out
 
 
-def test_result_holds_earlier_commands_seeds_while_a_run_goes(tmp_path, monkeypatch):
+@pytest.mark.parametrize(
+    ("earlier", "seeds", "dies_at", "kept"),
+    [
+        ("0-1", "2-3", 3, [0, 1, 2]),  # seeds of earlier commands, outside --seeds
+        ("2", "0-2", 1, [0, 2]),  # a finished seed of --seeds not reached yet when the process dies
+    ],
+)
+def test_result_holds_every_finished_seed_while_a_run_goes(
+    tmp_path, monkeypatch, earlier, seeds, dies_at, kept
+):
     import getup_bench.agents.run as run_mod
 
     base = ["run", "--agent", "zero", "--task", TASK, "--out", str(tmp_path), *QUICK]
-    assert main([*base, "--seeds", "0-1"]) == 0
+    assert main([*base, "--seeds", earlier]) == 0
     real = run_mod.evaluate_seed
 
-    def killed_at_seed_3(policy, spec, seed, *args):
-        if seed == 3:
-            raise KeyboardInterrupt  # the process dies after seed 2's result was written
+    def killed(policy, spec, seed, *args):
+        if seed == dies_at:
+            raise KeyboardInterrupt  # the process dies after the earlier seeds' result was written
         return real(policy, spec, seed, *args)
 
-    monkeypatch.setattr(run_mod, "evaluate_seed", killed_at_seed_3)
+    monkeypatch.setattr(run_mod, "evaluate_seed", killed)
     with pytest.raises(KeyboardInterrupt):
-        main([*base, "--seeds", "2-3"])
+        main([*base, "--seeds", seeds])
     res = load_result(tmp_path / TASK / "zero-default" / "result.json")
-    assert [s["seed"] for s in res["seeds"]] == [0, 1, 2]
-
-
-def test_result_keeps_finished_seeds_of_this_command_not_reached_yet(tmp_path, monkeypatch):
-    import getup_bench.agents.run as run_mod
-
-    base = ["run", "--agent", "zero", "--task", TASK, "--out", str(tmp_path), *QUICK]
-    assert main([*base, "--seeds", "2"]) == 0
-    real = run_mod.evaluate_seed
-
-    def killed_at_seed_1(policy, spec, seed, *args):
-        if seed == 1:
-            raise KeyboardInterrupt
-        return real(policy, spec, seed, *args)
-
-    monkeypatch.setattr(run_mod, "evaluate_seed", killed_at_seed_1)
-    with pytest.raises(KeyboardInterrupt):
-        main([*base, "--seeds", "0-2"])  # seed 2 is finished but not reached when seed 1 dies
-    res = load_result(tmp_path / TASK / "zero-default" / "result.json")
-    assert [s["seed"] for s in res["seeds"]] == [0, 2]
+    assert [s["seed"] for s in res["seeds"]] == kept
 
 
 def test_a_seed_finished_meanwhile_with_another_budget_is_refused(tmp_path, monkeypatch, capsys):
@@ -563,25 +553,8 @@ def test_a_seed_finished_meanwhile_with_another_budget_is_refused(tmp_path, monk
     import getup_bench.agents.run as run_mod
 
     other = tmp_path / "other"
-    assert (
-        main(
-            [
-                "run",
-                "--agent",
-                "zero",
-                "--task",
-                TASK,
-                "--out",
-                str(other),
-                "--seeds",
-                "1",
-                "--steps",
-                "2000",
-                *QUICK,
-            ]
-        )
-        == 0
-    )
+    zero = ["run", "--agent", "zero", "--task", TASK, *QUICK]
+    assert main([*zero, "--out", str(other), "--seeds", "1", "--steps", "2000"]) == 0
     root = tmp_path / "runs" / TASK / "zero-default"
     real = run_mod.evaluate_seed
 
@@ -593,18 +566,7 @@ def test_a_seed_finished_meanwhile_with_another_budget_is_refused(tmp_path, monk
         return ev
 
     monkeypatch.setattr(run_mod, "evaluate_seed", other_process_finishes_seed_1)
-    argv = [
-        "run",
-        "--agent",
-        "zero",
-        "--task",
-        TASK,
-        "--out",
-        str(tmp_path / "runs"),
-        "--seeds",
-        "0-1",
-        *QUICK,
-    ]
+    argv = [*zero, "--out", str(tmp_path / "runs"), "--seeds", "0-1"]
     assert main([*argv, "--steps", "1000"]) == 2
     assert "trained for 2000 steps by another process meanwhile, not 1000" in capsys.readouterr().err
     assert [s["seed"] for s in load_result(root / "result.json")["seeds"]] == [0]  # never mixed
