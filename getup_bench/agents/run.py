@@ -23,6 +23,11 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
+
+try:
+    import fcntl
+except ImportError:  # not POSIX
+    fcntl = None
 from pathlib import Path
 from typing import Any
 
@@ -377,23 +382,16 @@ def _seed_lock(sd: Path, seed: int):
     """Hold ``sd/.lock`` while a seed trains and evaluates: a second process on the same seed
     (the side-by-side workflow with overlapping --seeds) is refused instead of training it twice."""
     sd.mkdir(parents=True, exist_ok=True)
-    with open(sd / ".lock", "a") as handle:
-        try:
-            import fcntl
-        except ImportError:  # not POSIX: no lock
-            yield
-            return
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise RunError(
-                f"seed {seed} in {sd.parent} is being trained by another process (it holds "
-                f"{sd / '.lock'}); give each process its own --seeds, or wait for it to finish"
-            ) from None
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
+    with open(sd / ".lock", "a") as handle:  # closing it releases the lock
+        if fcntl is not None:  # not POSIX: no lock
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise RunError(
+                    f"seed {seed} in {sd.parent} is being trained by another process (it holds "
+                    f"{sd / '.lock'}); give each process its own --seeds, or wait for it to finish"
+                ) from None
+        yield
 
 
 def _finished_seeds(root: Path) -> dict[int, dict]:
@@ -487,21 +485,21 @@ def run(cfg: RunConfig, log=print) -> dict:
             continue
         with _seed_lock(sd, seed):
             # Re-read under the lock: another process may have finished or extended it meanwhile.
-            current = read_eval(eval_file) if eval_file.exists() else None
-            if current is not None and (budget := trained_budget(current)) == steps:
-                log(f"seed {seed}: finished meanwhile ({eval_file}), skipping")
-                evals.append(current)
-                continue
-            if current is not None and not (cfg.extend and budget < steps):
-                raise RunError(
-                    f"seed {seed} in {root} was trained for {budget} steps by another process "
-                    f"meanwhile, not {steps}; rerun with --steps {budget}"
-                    + (" or --extend" if budget < steps else "")
-                )
-            if current is not None:
-                log(
-                    f"seed {seed}: extending from {_reopen_seed(sd, current, steps)} to {steps} steps (earlier evaluation kept)"
-                )
+            if eval_file.exists():
+                current = read_eval(eval_file)
+                budget = trained_budget(current)
+                if budget == steps:
+                    log(f"seed {seed}: finished meanwhile ({eval_file}), skipping")
+                    evals.append(current)
+                    continue
+                if not (cfg.extend and budget < steps):
+                    raise RunError(
+                        f"seed {seed} in {root} was trained for {budget} steps by another process "
+                        f"meanwhile, not {steps}; rerun with --steps {budget}"
+                        + (" or --extend" if budget < steps else "")
+                    )
+                _reopen_seed(sd, current, steps)
+                log(f"seed {seed}: extending from {budget} to {steps} steps (earlier evaluation kept)")
             policy, train = train_seed(agent, cfg, spec, preset, steps, backend, seed, sd)
             ev = evaluate_seed(policy, spec, seed, train, cfg.eval_episodes)
             atomic_write_json(eval_file, ev)

@@ -68,18 +68,18 @@ BUFFER_MARGIN = 2.0  # contact/constraint buffers = measured peak x margin
 if _IMPORT_ERROR is None:
     MJ_MAXVAL = wp.constant(1e10)  # MuJoCo's mjMAXVAL: larger state values trigger its warning reset
     # Overflows that make results wrong (solver iteration limits are not errors). All of them
-    # fail the world's step; all but EPA_HORIZON also raise, naming the buffer to raise. EPA's
-    # horizon is a fixed MuJoCo-Warp buffer (no setting): a convex pair that overflows it loses
-    # its contact, so that world's step fails (its episode ends as unstable) with a warning.
-    _RAISING_OVERFLOWS = int(
+    # fail the world's step, and _raise_overflow raises for each, naming the buffer to raise,
+    # except EPA_HORIZON: a fixed MuJoCo-Warp buffer (no setting) whose overflow drops a convex
+    # pair's contact, so that world's step fails (its episode ends as unstable) with a warning.
+    _OVERFLOW_MASK = int(
         OverflowType.NEFC
         | OverflowType.NJMAX_NNZ
         | OverflowType.BROADPHASE
         | OverflowType.NARROWPHASE
         | OverflowType.CCD
         | OverflowType.CONTACT_MATCH
+        | OverflowType.EPA_HORIZON
     )
-    _OVERFLOW_MASK = _RAISING_OVERFLOWS | int(OverflowType.EPA_HORIZON)
 
     @wp.kernel
     def _ramp_kernel(
@@ -541,16 +541,16 @@ class WarpBackend(Backend):
         where = call if detected == call else f"{call} (detected in {detected})"
         epa = [self.robots[r].name for r in np.flatnonzero(flags[:, 0] & int(OverflowType.EPA_HORIZON))]
         if epa:
+            reset = call.startswith("advance")
+            effect = (
+                "the reset worlds' physics step ran without it"
+                if reset
+                else "those worlds' step failed (their episodes end as unstable)"
+            )
+            # no step number in the text: one registry entry per robot set, not per step
             warnings.warn(
-                # no step number in the text: one registry entry per robot set, not per step
-                f"MuJoCo-Warp's EPA horizon (a fixed buffer) overflowed in a "
-                f"{'reset' if call.startswith('advance') else 'step'} for "
-                f"{', '.join(epa)}: a convex contact was dropped; "
-                + (
-                    "the reset worlds' physics step ran without it"
-                    if call.startswith("advance")
-                    else "those worlds' step failed (their episodes end as unstable)"
-                ),
+                f"MuJoCo-Warp's EPA horizon (a fixed buffer) overflowed in a {'reset' if reset else 'step'} "
+                f"for {', '.join(epa)}: a convex contact was dropped; {effect}",
                 RuntimeWarning,
                 stacklevel=3,
             )
