@@ -547,6 +547,45 @@ def test_result_holds_every_finished_seed_while_a_run_goes(
     assert [s["seed"] for s in res["seeds"]] == kept
 
 
+def test_processes_sharing_a_folder_write_the_result_in_turn(tmp_path, monkeypatch):
+    """Process B finishes seed 1 between process A's last read of the folder and its write: the
+    final result.json must still hold both seeds (A must not overwrite B's newer result)."""
+    import threading
+
+    import getup_bench.agents.run as run_mod
+
+    quick = {"eval_episodes": 3, "train_bank_size": 32, "progress": False, "out": tmp_path}
+    real_write, real_json = run_mod.write_result, run_mod.atomic_write_json
+    b_evaluated, b_done, writes = threading.Event(), threading.Event(), []
+
+    def process_b():
+        run(RunConfig(agent="zero", task=TASK, seeds=(1,), **quick), log=lambda *a: None)
+        b_done.set()
+
+    def eval_json(path, obj):
+        out = real_json(path, obj)
+        if path.parent.name == "seed-1":
+            b_evaluated.set()
+        return out
+
+    def write(path, result):
+        if threading.current_thread() is threading.main_thread():
+            writes.append(path)
+            if len(writes) == 2:  # A's last write: B runs now, after A has read the folder
+                b = threading.Thread(target=process_b)
+                b.start()
+                assert b_evaluated.wait(60)
+                b_done.wait(3)  # unlocked, B writes seeds 0 and 1 here; locked, it waits for A
+        return real_write(path, result)
+
+    monkeypatch.setattr(run_mod, "write_result", write)
+    monkeypatch.setattr(run_mod, "atomic_write_json", eval_json)
+    run(RunConfig(agent="zero", task=TASK, seeds=(0,), **quick), log=lambda *a: None)
+    assert b_done.wait(60)
+    res = load_result(tmp_path / TASK / "zero-default" / "result.json")
+    assert [s["seed"] for s in res["seeds"]] == [0, 1]
+
+
 def test_a_seed_finished_meanwhile_with_another_budget_is_refused(tmp_path, monkeypatch, capsys):
     import shutil
 

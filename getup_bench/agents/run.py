@@ -31,7 +31,7 @@ except ImportError:  # not POSIX
 from pathlib import Path
 from typing import Any
 
-from getup_bench._io import atomic_write_json
+from getup_bench._io import atomic_write_json, locked
 from getup_bench.agents.base import Agent, AgentError, Policy, get_agent
 from getup_bench.eval.evaluate import evaluate_policy
 from getup_bench.results import add_seed, bank_hashes, finalize, new_result, write_result
@@ -511,26 +511,16 @@ def run(cfg: RunConfig, log=print) -> dict:
         log(
             f"seed {seed}: {rates} ({ev['env_steps']} steps, train {train_s} s, eval {ev['eval_wall_time_s']:.0f} s)"
         )
-        # Every write holds every seed finished so far in the folder, re-read (a process beside
-        # this one, or this command's seeds not reached yet), so a kill or a compare mid-run never
-        # sees fewer seeds than before.
-        kept = _other_seeds(root, [e["seed"] for e in evals], steps)[0]
-        write_result(
-            root / "result.json", _result(cfg, agent, spec, settings, _by_seed(evals + kept), root, started)
+        # A kill or a compare mid-run never sees fewer seeds than before (see _write_run_result).
+        _write_run_result(cfg, agent, spec, settings, evals, root, started)
+    result, same, short = _write_run_result(cfg, agent, spec, settings, evals, root, started)
+    if same:
+        log(f"seeds {_seed_list(same)}: finished earlier (not in --seeds), included in the result")
+    if short:
+        log(
+            f"seeds {_seed_list(short)}: trained for fewer than {steps} steps, not in the result "
+            f"(--seeds {_seed_list(short)} --extend trains them on)"
         )
-    kept, short = _other_seeds(root, cfg.seeds, steps)
-    if kept or short:  # the result holds every finished seed of the run, not only this command's
-        same = [ev["seed"] for ev in kept]
-        evals = _by_seed(evals + kept)
-        if same:
-            log(f"seeds {_seed_list(same)}: finished earlier (not in --seeds), included in the result")
-        if short:
-            log(
-                f"seeds {_seed_list(short)}: trained for fewer than {steps} steps, not in the result "
-                f"(--seeds {_seed_list(short)} --extend trains them on)"
-            )
-    result = _result(cfg, agent, spec, settings, evals, root, started)
-    write_result(root / "result.json", result)
     if cfg.video is not None:
         from getup_bench.agents.video import record_video
 
@@ -540,6 +530,18 @@ def run(cfg: RunConfig, log=print) -> dict:
             policy = agent.policy_class.load(policy_file)
         log(f"video: {record_video(policy, spec, cfg.video)}")
     return result
+
+
+def _write_run_result(cfg, agent, spec, settings, evals, root, started) -> tuple[dict, list[int], list[int]]:
+    """Write ``root/result.json`` with ``evals`` and every other seed of the folder finished with
+    the same budget (a process beside this one, or this command's seeds not reached yet), re-read
+    under the folder's lock: processes sharing the folder write in turn, so the last write holds
+    every seed. Returns the result, the other seeds included, and those of another budget left out."""
+    with locked(root):
+        kept, short = _other_seeds(root, [e["seed"] for e in evals], settings["steps"])
+        result = _result(cfg, agent, spec, settings, _by_seed(evals + kept), root, started)
+        write_result(root / "result.json", result)
+    return result, [ev["seed"] for ev in kept], short
 
 
 def _result(cfg, agent, spec, settings, evals, root, started) -> dict:

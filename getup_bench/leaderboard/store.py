@@ -6,17 +6,14 @@ leaderboard folder itself (no lock file is created, so a refused submission chan
 
 from __future__ import annotations
 
-import contextlib
-import fcntl
 import functools
 import hashlib
 import json
 import os
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from getup_bench._io import atomic_write_json
+from getup_bench._io import atomic_write_json, locked
 from getup_bench.results import ResultError, result_schema, seed_rates, summary_row
 from getup_bench.results.core import consistency_errors
 
@@ -242,20 +239,6 @@ def find_entry(directory: str | os.PathLike, ref: str) -> tuple[str, dict[str, A
             f"entry id prefix {ref!r} is ambiguous: {', '.join(e['entry_id'] for _, e in hits)}"
         )
     return hits[0]
-
-
-@contextlib.contextmanager
-def locked(directory: str | os.PathLike) -> Iterator[Path]:
-    """Hold an exclusive lock on the leaderboard folder (created if missing) for a merge."""
-    path = Path(directory)
-    path.mkdir(parents=True, exist_ok=True)
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
-        yield path
-    finally:
-        fcntl.flock(fd, fcntl.LOCK_UN)
-        os.close(fd)
 
 
 def entry_rates(entry: dict[str, Any], robot: str) -> list[float]:
