@@ -23,15 +23,10 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
-
-try:
-    import fcntl
-except ImportError:  # not POSIX
-    fcntl = None
 from pathlib import Path
 from typing import Any
 
-from getup_bench._io import atomic_write_json, locked
+from getup_bench._io import atomic_write_json, fcntl, locked  # fcntl: None where not POSIX
 from getup_bench.agents.base import Agent, AgentError, Policy, get_agent
 from getup_bench.eval.evaluate import evaluate_policy
 from getup_bench.results import add_seed, bank_hashes, finalize, new_result, write_result
