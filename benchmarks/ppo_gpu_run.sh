@@ -8,7 +8,8 @@
 #   OUT=/tmp/out2 NAME=ent TASK=GetUp-Wolfgang-v0 benchmarks/ppo_gpu_run.sh --set entropy_coef=0.01
 #
 # Environment: OUT (default ./runs-gpu), TASK (default GetUp-Sigmaban-v0), NAME (file prefix,
-# default ppo), SEEDS (default 0), PYTHON (default python3), DEVICE (default cuda).
+# default ppo), SEEDS (default 0), PYTHON (default python3), DEVICE (default cuda), RUNS (the
+# run folder, default a new temporary one; name one to continue a run with `--extend --steps N`).
 # Extra arguments go to `getup-bench run`.
 set -euo pipefail
 OUT=${OUT:-runs-gpu}
@@ -18,7 +19,7 @@ SEED=${SEEDS:-0}
 PYTHON=${PYTHON:-python3}
 export MUJOCO_GL=${MUJOCO_GL:-egl}
 mkdir -p "$OUT"
-RUNS=$(mktemp -d "${TMPDIR:-/tmp}/ppo-gpu-runs.XXXXXX")
+RUNS=${RUNS:-$(mktemp -d "${TMPDIR:-/tmp}/ppo-gpu-runs.XXXXXX")}
 "$PYTHON" -c 'import torch, warp, mujoco_warp, rsl_rl; assert torch.cuda.is_available(), "no CUDA GPU"'
 "$PYTHON" -m getup_bench run --agent ppo --preset gpu --backend warp --device "${DEVICE:-cuda}" \
   --task "$TASK" --num-envs 4096 --seeds "$SEED" --out "$RUNS" --no-progress "$@" \
