@@ -64,15 +64,36 @@ def cache_dir(*parts: str) -> Path:
 
 
 @contextlib.contextmanager
+def _flocked(path: Path, flags: int, wait: bool) -> Iterator[bool]:
+    """Yields whether the lock is held: False only with ``wait=False`` and another holder."""
+    fd = os.open(path, flags, 0o644)
+    try:
+        try:
+            if fcntl is not None:
+                fcntl.flock(fd, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            yield False
+        else:
+            yield True
+    finally:
+        os.close(fd)  # closing it releases the lock
+
+
+@contextlib.contextmanager
 def locked(directory: str | os.PathLike) -> Iterator[Path]:
     """Hold an exclusive ``flock`` on a folder (created if missing), waiting for other holders:
     processes that read a shared folder and rewrite a file in it take turns."""
     path = Path(directory)
     path.mkdir(parents=True, exist_ok=True)
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        if fcntl is not None:
-            fcntl.flock(fd, fcntl.LOCK_EX)
+    with _flocked(path, os.O_RDONLY, wait=True):
         yield path
-    finally:
-        os.close(fd)  # closing it releases the lock
+
+
+@contextlib.contextmanager
+def holding(lock_file: str | os.PathLike, *, wait: bool = True) -> Iterator[bool]:
+    """Hold an exclusive ``flock`` on ``lock_file`` (created if missing, with its folder); yields
+    whether it is held. With ``wait=False`` it does not wait: False if another process holds it."""
+    path = Path(lock_file)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with _flocked(path, os.O_CREAT | os.O_RDWR, wait) as held:
+        yield held

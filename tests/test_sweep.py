@@ -305,6 +305,16 @@ def test_one_sweep_per_folder(tmp_path, write_eval):
         run_sweep(small(), tmp_path, runner=Recorder(write_eval), progress=False)
 
 
+def test_is_locked_sees_a_running_sweep_and_creates_nothing(tmp_path):
+    from getup_bench.sweep.manifest import exclusive, is_locked
+
+    out = tmp_path / "sweep"
+    assert not is_locked(out) and not out.exists()
+    with exclusive(out):
+        assert is_locked(out)
+    assert not is_locked(out)
+
+
 # -- the real subprocess path: CLI, kill and resume, Ray -----------------------------------------
 
 

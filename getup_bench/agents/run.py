@@ -26,7 +26,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from getup_bench._io import atomic_write_json, fcntl, locked  # fcntl: None where not POSIX
+from getup_bench._io import atomic_write_json, holding, locked
 from getup_bench.agents.base import Agent, AgentError, Policy, get_agent
 from getup_bench.eval.evaluate import evaluate_policy
 from getup_bench.results import add_seed, bank_hashes, finalize, new_result, write_result
@@ -376,16 +376,12 @@ def evaluated_banks(spec: TaskSpec, evals: Sequence[dict], root: Path | None = N
 def _seed_lock(sd: Path, seed: int):
     """Hold ``sd/.lock`` while a seed trains and evaluates: a second process on the same seed
     (the side-by-side workflow with overlapping --seeds) is refused instead of training it twice."""
-    sd.mkdir(parents=True, exist_ok=True)
-    with open(sd / ".lock", "a") as handle:  # closing it releases the lock
-        if fcntl is not None:  # not POSIX: no lock
-            try:
-                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                raise RunError(
-                    f"seed {seed} in {sd.parent} is being trained by another process (it holds "
-                    f"{sd / '.lock'}); give each process its own --seeds, or wait for it to finish"
-                ) from None
+    with holding(sd / ".lock", wait=False) as held:
+        if not held:
+            raise RunError(
+                f"seed {seed} in {sd.parent} is being trained by another process (it holds "
+                f"{sd / '.lock'}); give each process its own --seeds, or wait for it to finish"
+            )
         yield
 
 

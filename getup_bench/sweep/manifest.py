@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import json
-import os
 import time
 from collections import Counter
 from collections.abc import Iterator
@@ -13,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from getup_bench._io import atomic_write_json
+from getup_bench._io import atomic_write_json, holding
 from getup_bench.sweep.spec import Run, RunKey, SweepConfig
 
 MANIFEST = "sweep.json"
@@ -172,33 +170,19 @@ class Manifest:
 @contextlib.contextmanager
 def exclusive(out_dir: Path) -> Iterator[None]:
     """Hold an exclusive lock on the sweep folder (one sweep process per folder at a time)."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    fd = os.open(out_dir / ".sweep.lock", os.O_CREAT | os.O_RDWR, 0o644)
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise ManifestError(
-                f"another sweep is running in {out_dir} (it holds {out_dir}/.sweep.lock)"
-            ) from None
+    with holding(out_dir / ".sweep.lock", wait=False) as held:
+        if not held:
+            raise ManifestError(f"another sweep is running in {out_dir} (it holds {out_dir}/.sweep.lock)")
         yield
-    finally:
-        os.close(fd)
 
 
 def is_locked(out_dir: Path) -> bool:
     """Whether a sweep process holds ``out_dir`` now."""
-    try:
-        fd = os.open(out_dir / ".sweep.lock", os.O_RDWR)
-    except FileNotFoundError:
+    lock_file = out_dir / ".sweep.lock"
+    if not lock_file.exists():  # no sweep ever ran here; probing must not create the folder
         return False
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        return True
-    finally:
-        os.close(fd)
-    return False
+    with holding(lock_file, wait=False) as held:
+        return not held
 
 
 def format_duration(s: float | None) -> str:
