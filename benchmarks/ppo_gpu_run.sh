@@ -10,7 +10,8 @@
 # Environment: OUT (default ./runs-gpu), TASK (default GetUp-Sigmaban-v0), NAME (file prefix,
 # default ppo), SEEDS (default 0), PYTHON (default python3), DEVICE (default cuda), RUNS (the
 # run folder, default a new temporary one; name one to continue a run with `--extend --steps N`).
-# Extra arguments go to `getup-bench run`.
+# Extra arguments go to `getup-bench run`. To skip the cold kernel compile on a fresh machine, set
+# WARP_CACHE_PATH to a cache built beforehand by benchmarks/warp_precompile.py (no GPU needed).
 set -euo pipefail
 OUT=${OUT:-runs-gpu}
 TASK=${TASK:-GetUp-Sigmaban-v0}

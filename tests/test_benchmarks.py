@@ -49,3 +49,46 @@ def test_a_failing_raw_arm_keeps_the_env_figures(bench, tmp_path, monkeypatch, c
     assert row["error"].startswith("raw: RuntimeError") and "Failed to allocate" in row["error"]
     assert row["env"]["steps_per_s"] > 0 and row["nconmax"] > 0
     assert "error: raw: RuntimeError" in capsys.readouterr().out
+
+
+def _load_script(name):
+    spec = importlib.util.spec_from_file_location(name, SCRIPT.parent / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_warp_precompile_writes_the_cubin_a_cuda_launch_would_look_up(tmp_path):
+    """Launched modules are recorded with CUDA's block size and compiled where Warp's cache looks."""
+    import warp as wp
+
+    precompile = _load_script("warp_precompile")
+
+    @wp.kernel(module="unique")
+    def double(a: wp.array(dtype=float)):
+        a[wp.tid()] = a[wp.tid()] * 2.0
+
+    @wp.kernel(module="unique")
+    def never_loaded(a: wp.array(dtype=float)):
+        a[wp.tid()] = 0.0
+
+    a = wp.ones(4, dtype=float, device="cpu")
+
+    def run():
+        wp.launch(double, dim=4, inputs=[a], block_dim=64, device="cpu")
+        wp.launch(never_loaded, dim=0, inputs=[a], device="cpu")  # an empty grid loads nothing
+
+    launched = precompile.record_launches(run)
+    assert [(m, b) for m, b in launched.values()] == [(double.module, {64})]
+    assert a.numpy().tolist() == [2.0] * 4  # the wrapped launch still ran
+    assert wp.launch is not None and wp.launch.__name__ == "launch"  # restored
+
+    cache = tmp_path / "cache"
+    (cubin,) = precompile.compile_modules(launched, cache, arch=90, ptx=False)
+    # the folder and file name Warp's Module.load uses for a 64-thread launch on an sm_90 device
+    ident = double.module.get_module_identifier(64)
+    expected = (
+        cache / wp.config.version / ident / double.module._get_compile_output_name(None, 90, block_dim=64)
+    )
+    assert Path(cubin) == expected and expected.stat().st_size > 0
+    assert list(expected.parent.glob("*.meta"))
