@@ -119,6 +119,21 @@ def test_leaderboard_p_values_match_paper(board, capsys):
     assert main(["leaderboard", "GetUp-Nope-v0", "--leaderboards", str(board)]) == 2
 
 
+def test_a_missing_leaderboard_folder_is_an_error_not_empty_boards(board, tmp_path, capsys):
+    """A mistyped --leaderboards must not show empty boards (or "no entry") as if it were read."""
+    missing = tmp_path / "leaderbords"
+    res = make_result(tmp_path / "r.json")
+    for argv in (["leaderboard", "all"], ["leaderboard", "render"], ["compare", str(res), "abcdef12"]):
+        assert main([*argv, "--leaderboards", str(missing)]) == 2, argv
+        err = capsys.readouterr().err
+        assert f"leaderboard folder {missing} does not exist" in err and "--leaderboards" in err, err
+        assert not missing.exists()
+    empty = tmp_path / "new-board"
+    empty.mkdir()
+    assert main(["leaderboard", "all", "--leaderboards", str(empty)]) == 0  # an empty board is fine
+    assert "(no entries)" in capsys.readouterr().out
+
+
 # --- submit -----------------------------------------------------------------------------------
 
 
