@@ -14,9 +14,9 @@ Warp loads a cached module only where the module's content hash (kernel source, 
 size, Warp version) matches, so a cache from another version or model costs nothing but the
 compile it fails to save, and modules only CUDA launches (MuJoCo-Warp has a few CUDA-only
 branches) are compiled on the GPU as usual. The GPU machine must run the same Warp, MuJoCo and
-MuJoCo-Warp versions and the same robot models. Cubins are written; Warp loads them where the
+MuJoCo-Warp versions and the same robot models. It writes cubins, which Warp loads where the
 driver is older than Warp's CUDA toolkit (driver 580 = CUDA 13.0 against Warp 1.19's 13.4 on the
-device machines); `--ptx` adds PTX for newer drivers.
+device machines); with a newer driver Warp looks for PTX instead and compiles as before.
 """
 
 from __future__ import annotations
@@ -87,7 +87,7 @@ def exercise_task(task: str, num_envs: int, steps: int, seed: int = 0) -> None:
             core.reset(done)
 
 
-def compile_modules(launched, cache: Path, arch: int, ptx: bool) -> list[Path]:
+def compile_modules(launched, cache: Path, arch: int) -> list[Path]:
     """Compile every (module, block size) for ``arch`` into Warp's cache layout under ``cache``."""
     root = cache / wp.config.version  # what Warp uses for WARP_CACHE_PATH=cache
     written = []
@@ -96,8 +96,7 @@ def compile_modules(launched, cache: Path, arch: int, ptx: bool) -> list[Path]:
             # compile_aot_module builds the module's default variant: make it this block size
             module.options["block_dim"] = block_dim
             ident = module.get_module_identifier(block_dim)
-            for use_ptx in (False, True) if ptx else (False,):
-                written += wp.compile_aot_module(module, arch=arch, module_dir=root / ident, use_ptx=use_ptx)
+            written += wp.compile_aot_module(module, arch=arch, module_dir=root / ident, use_ptx=False)
     return written
 
 
@@ -108,16 +107,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--cache", type=Path, required=True, help="the folder to set as WARP_CACHE_PATH")
     ap.add_argument("--num-envs", type=int, default=16)
     ap.add_argument("--steps", type=int, default=105, help="env steps (an episode is 100)")
-    ap.add_argument(
-        "--ptx", action="store_true", help="also write PTX (for drivers newer than Warp's toolkit)"
-    )
     args = ap.parse_args(argv)
     wp.init()
     for task in args.tasks:
         t0 = time.perf_counter()
         launched = record_launches(lambda t=task: exercise_task(t, args.num_envs, args.steps))
         t1 = time.perf_counter()
-        written = compile_modules(launched, args.cache, args.arch, args.ptx)
+        written = compile_modules(launched, args.cache, args.arch)
         variants = sum(len(b) for _, b in launched.values())
         print(
             f"{task}: {len(launched)} modules, {variants} variants launched in {t1 - t0:.0f} s on CPU; "

@@ -84,7 +84,7 @@ def test_warp_precompile_writes_the_cubin_a_cuda_launch_would_look_up(tmp_path):
     assert wp.launch is not None and wp.launch.__name__ == "launch"  # restored
 
     cache = tmp_path / "cache"
-    (cubin,) = precompile.compile_modules(launched, cache, arch=90, ptx=False)
+    (cubin,) = precompile.compile_modules(launched, cache, arch=90)
     # the folder and file name Warp's Module.load uses for a 64-thread launch on an sm_90 device
     ident = double.module.get_module_identifier(64)
     expected = (
