@@ -1,7 +1,8 @@
 """Precompile a task's MuJoCo-Warp CUDA kernels on any machine (no GPU needed) into a kernel cache.
 
-A fresh GPU machine spends about 100 s compiling MuJoCo-Warp's kernels before a run's first step
-(docs/performance.md); on a leased machine that is a sixth of a 10-minute call. This script runs
+A fresh GPU machine compiles MuJoCo-Warp's kernels before a run's first step: set-up took about
+150 s with a cold kernel cache and 8 s with a warm one (PPO runs of 2026-12-13, docs/results.md),
+a quarter of a 10-minute leased call. This script runs
 the task's batched training env on Warp's CPU device for a little over one episode (so every
 reset, step and autoreset kernel is launched), records each launched kernel module with the block
 size a CUDA launch of it would use, and compiles those modules for a CUDA architecture with Warp's

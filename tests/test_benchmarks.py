@@ -15,12 +15,16 @@ SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "warp_throughput.p
 TINY = ["--robots", "bez1", "--worlds", "4", "--steps", "2", "--warmup", "1", "--device", "cpu"]
 
 
-@pytest.fixture
-def bench():
-    spec = importlib.util.spec_from_file_location("warp_throughput", SCRIPT)
+def _load_script(name):
+    spec = importlib.util.spec_from_file_location(name, SCRIPT.parent / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+@pytest.fixture
+def bench():
+    return _load_script("warp_throughput")
 
 
 def test_warp_throughput_writes_a_row_per_world_count(bench, tmp_path, capsys):
@@ -49,13 +53,6 @@ def test_a_failing_raw_arm_keeps_the_env_figures(bench, tmp_path, monkeypatch, c
     assert row["error"].startswith("raw: RuntimeError") and "Failed to allocate" in row["error"]
     assert row["env"]["steps_per_s"] > 0 and row["nconmax"] > 0
     assert "error: raw: RuntimeError" in capsys.readouterr().out
-
-
-def _load_script(name):
-    spec = importlib.util.spec_from_file_location(name, SCRIPT.parent / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_warp_precompile_writes_the_cubin_a_cuda_launch_would_look_up(tmp_path):

@@ -216,10 +216,10 @@ def save_board(directory: str | os.PathLike, board: dict[str, Any]) -> Path:
     return atomic_write_json(board_path(directory, board["family"]), board)
 
 
-def load_all(directory: str | os.PathLike, *, must_exist: bool = True) -> dict[str, dict[str, Any]]:
-    """Every family's board. A folder that does not exist is an error (a mistyped
-    ``--leaderboards`` would otherwise show empty boards), unless ``must_exist=False`` (writers)."""
-    if must_exist and not Path(directory).is_dir():
+def load_all(directory: str | os.PathLike) -> dict[str, dict[str, Any]]:
+    """Every family's board. A folder that does not exist is an error: a mistyped
+    ``--leaderboards`` would otherwise show empty boards (``submit`` creates its folder first)."""
+    if not Path(directory).is_dir():
         raise LeaderboardError(
             f"leaderboard folder {directory} does not exist; pass --leaderboards DIR (or set "
             f"GETUP_BENCH_LEADERBOARDS) with a folder holding {', '.join(FAMILY_FILES.values())}"
