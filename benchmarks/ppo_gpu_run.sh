@@ -12,6 +12,7 @@
 # run folder, default a new temporary one; name one to continue a run with `--extend --steps N`).
 # Extra arguments go to `getup-bench run`. To skip the cold kernel compile on a fresh machine, set
 # WARP_CACHE_PATH to a cache built beforehand by benchmarks/warp_precompile.py (no GPU needed).
+# benchmarks/stage_device.sh stages the wheels, banks and kernel caches for the lent device machines.
 set -euo pipefail
 OUT=${OUT:-runs-gpu}
 TASK=${TASK:-GetUp-Sigmaban-v0}
