@@ -6,7 +6,7 @@
 #   .bench/cache/banks              the tasks' training and evaluation banks (GETUP_BENCH_CACHE)
 #   .bench/warp-aot-<robot>.tar.xz  CUDA kernel caches from benchmarks/warp_precompile.py
 # Run from the project root (PYTHON: the project's venv python); 5.5 min on two cores with Warp's
-# CPU kernels cached, about 10 cold.
+# CPU kernels already cached.
 #   benchmarks/stage_device.sh [TASK ...]      (default: GetUp-Wolfgang-v0 GetUp-Sigmaban-v0)
 set -euo pipefail
 PYTHON=${PYTHON:-.venv/bin/python}
@@ -28,7 +28,9 @@ for task in "${tasks[@]}"; do
   robot=$(echo "$task" | sed -E 's/^GetUp-(.*)-v[0-9]+$/\1/' | tr '[:upper:]' '[:lower:]')
   cache=$(mktemp -d)
   "$PYTHON" benchmarks/warp_precompile.py "$task" --arch "$ARCH" --cache "$cache"
-  tar -cJf ".bench/warp-aot-$robot.tar.xz" -C "$cache" .
+  # write beside, then rename: an interrupted run leaves the previous cache whole
+  tar -cJf ".bench/warp-aot-$robot.tar.xz.tmp" -C "$cache" .
+  mv ".bench/warp-aot-$robot.tar.xz.tmp" ".bench/warp-aot-$robot.tar.xz"
   rm -rf "$cache"
 done
 du -sh .device/* .bench
