@@ -1,19 +1,20 @@
 """getup-bench: the benchmark for humanoid fall recovery (get-up) across robot morphologies.
 
 Importing the package registers every standardized task with Gymnasium; nothing is built or
-generated at import. ``gymnasium.make("getup_bench:GetUp-Wolfgang-v0")`` works without a prior
+generated at import. ``gymnasium.make("getup_bench:GetUp-Wolfgang-v1")`` works without a prior
 import, and ``gymnasium.make_vec(id, num_envs=N)`` returns the batched
 :class:`~getup_bench.tasks.envs.GetUpVectorEnv`.
 """
 
 from __future__ import annotations
 
+import warnings
 from importlib.metadata import PackageNotFoundError
 from importlib.metadata import version as _version
 
 import gymnasium
 
-from getup_bench.tasks.registry import TASKS, UnknownTaskError, get_spec, task_ids
+from getup_bench.tasks.registry import EPISODE_STEPS, TASKS, UnknownTaskError, get_spec, task_ids
 from getup_bench.tasks.spec import TaskSpec
 
 try:
@@ -23,7 +24,11 @@ except PackageNotFoundError:  # running from a source tree that is not installed
 
 ENTRY_POINT = "getup_bench.tasks.envs:GetUpEnv"
 VECTOR_ENTRY_POINT = "getup_bench.tasks.envs:GetUpVectorEnv"
-MAX_EPISODE_STEPS = 100  # semantics v0: 5 s at 20 Hz
+MAX_EPISODE_STEPS = 100  # semantics v0: 5 s at 20 Hz (v1, v2: 101, as the released code)
+
+# v1 and v2 are sibling tasks (the paper's reward and a fair one), not successive versions:
+# Gymnasium's "out of date, upgrade to v2" note would misdirect; v0's own warning names v1.
+warnings.filterwarnings("ignore", message=r".*The environment GetUp-\S+ is out of date", category=DeprecationWarning)
 
 
 def register(task: TaskSpec, gym_id: str | None = None, *, force: bool = False) -> str:
@@ -43,7 +48,7 @@ def register(task: TaskSpec, gym_id: str | None = None, *, force: bool = False) 
         entry_point=ENTRY_POINT,
         vector_entry_point=VECTOR_ENTRY_POINT,
         kwargs={"task_id": task.id if standard else task},
-        max_episode_steps=MAX_EPISODE_STEPS,
+        max_episode_steps=EPISODE_STEPS[task.semantics],
     )
     return gym_id
 

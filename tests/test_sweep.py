@@ -135,13 +135,18 @@ def test_paper_protocols_cover_the_study():
         protocol_tasks("paper-scaling"),
     )
     assert (len(spec), len(loo), len(scale)) == (7, 7, 14)
-    assert spec == task_ids("specialist") and loo == task_ids("loo") and scale == task_ids("scale")
+    v1 = {f: [t for t in task_ids(f) if t.endswith("-v1")] for f in ("specialist", "loo", "scale")}
+    assert spec == v1["specialist"] and loo == v1["loo"] and scale == v1["scale"]
     assert all(t.startswith("GetUp-Scale-") for t in scale) and sum("Diverse3" in t for t in scale) == 2
     cfg = protocol_config("paper-all", "crossq", "paper", steps=1000)
     assert len(cfg.runs) == 280 and {r.key.seed for r in cfg.runs} == set(range(10))
     assert protocol_tasks("paper-all") == spec + loo + scale
+    assert all(t.endswith("-v1") for t in protocol_tasks("paper-all"))  # the paper's task by default
+    assert protocol_tasks("paper-loo", "v2") == [t.replace("-v1", "-v2") for t in loo]
+    cfg_v2 = config_from_dict({"task_version": "v2", "grid": [{"tasks": ["family:all"]}]}, "x", {"agent": "zero"})
+    assert {r.key.task for r in cfg_v2.runs} == {"GetUp-All-v2"}
     assert cfg.runs[0].cli_args("/o") == [
-        "run", "--agent", "crossq", "--preset", "paper", "--task", "GetUp-Bez1-v0", "--seeds", "0",
+        "run", "--agent", "crossq", "--preset", "paper", "--task", "GetUp-Bez1-v1", "--seeds", "0",
         "--steps", "1000", "--out", "/o",
     ]  # fmt: skip
     with pytest.raises(SweepConfigError, match="unknown protocol"):
@@ -225,6 +230,7 @@ def test_cli_dry_run_and_errors(tmp_path, capsys):
         (["sweep", "paper-loo", "--agent", "zero", "--preset", "nope"], "unknown preset 'nope'"),
         (["sweep", "paper-loo", "--agent", "zeroo"], "unknown agent 'zeroo'"),
         (["sweep", "paper-lo", "--agent", "zero"], "unknown protocol 'paper-lo'"),
+        (["sweep", "paper-loo", "--agent", "zero", "--task-version", "v9"], "one of v0, v1, v2; got 'v9'"),
         (["sweep", "status"], "usage: getup-bench sweep status DIR"),
         (["sweep", "status", str(tmp_path / "none")], "no sweep in"),
         (["sweep", "paper-loo", "--agent", "zero", "--seeds", "5-1"], "the end is below the start"),

@@ -19,11 +19,21 @@ from getup_bench.tasks import (
     TASKS,
     UnknownTaskError,
     all_v0,
+    all_v1,
+    all_v2,
     get_spec,
     loo_v0,
+    loo_v1,
+    loo_v2,
     procedural_v0,
+    procedural_v1,
+    procedural_v2,
     scale_v0,
+    scale_v1,
+    scale_v2,
     specialist_v0,
+    specialist_v1,
+    specialist_v2,
     task_ids,
 )
 from getup_bench.tasks.envs import GetUpEnv, GetUpVectorEnv
@@ -38,6 +48,18 @@ FAMILY_MODULES = {
     "scale": scale_v0,
     "procedural": procedural_v0,
 }
+VERSION_MODULES = {
+    "v1": (specialist_v1, loo_v1, all_v1, scale_v1, procedural_v1),
+    "v2": (specialist_v2, loo_v2, all_v2, scale_v2, procedural_v2),
+}
+# One task per family of the newer versions runs the API kit in the default selection (all: slow).
+NEWER_SAMPLE = [
+    f"{stem}-{v}"
+    for v in ("v1", "v2")
+    for stem in ("GetUp-Sigmaban", "GetUp-LOO-Wolfgang", "GetUp-All", "GetUp-Scale-Wolfgang-k3", "GetUp-Procedural")
+]
+API_IDS = [i for i in TASKS if i.endswith("-v0")] + NEWER_SAMPLE
+API_IDS += [pytest.param(i, marks=pytest.mark.slow) for i in TASKS if i not in API_IDS]
 # Pinned: a change here means a task's meaning changed; bump the task version instead.
 # Re-pinned when the training banks became fall-train-v1 (BankSpec.train_generator).
 GOLDEN_HASHES = {
@@ -59,10 +81,21 @@ def _python(code: str) -> str:
 # --- registry and specs ------------------------------------------------------------------------
 
 
-def test_thirty_ids_in_five_families():
-    assert len(TASKS) == 30
-    counts = {f: len(task_ids(f)) for f in FAMILY_MODULES}
-    assert counts == {"specialist": 7, "loo": 7, "all": 1, "scale": 14, "procedural": 1}
+def test_thirty_ids_in_five_families_per_version():
+    assert len(TASKS) == 90
+    for v in ("v0", "v1", "v2"):
+        counts = {f: sum(i.endswith(f"-{v}") for i in task_ids(f)) for f in FAMILY_MODULES}
+        assert counts == {"specialist": 7, "loo": 7, "all": 1, "scale": 14, "procedural": 1}, v
+
+
+def test_newer_versions_change_only_the_semantics():
+    for task_id, spec in TASKS.items():
+        if task_id.endswith("-v0"):
+            continue
+        v = spec.semantics
+        old = TASKS[task_id.removesuffix(f"-{v}") + "-v0"]
+        assert dataclasses.replace(spec, id=old.id, semantics="v0") == old
+        assert spec.hash != old.hash
 
 
 def test_spec_hashes_unique_and_pinned():
@@ -121,11 +154,28 @@ def test_unknown_ids_suggest_close_matches():
         gym.make("getup_bench:GetUp-LOO-Wolfgan-v0")
     with pytest.raises(gym.error.NameNotFound, match="GetUp-Scale-Wolfgang-k6"):
         gym.make_vec("GetUp-Scale-Wolfgang-k7-v0", num_envs=2)
-    with pytest.raises(gym.error.VersionNotFound, match="v0"):
-        gym.make("GetUp-Wolfgang-v1")
+    with pytest.raises(gym.error.VersionNotFound, match="`v0`, `v1`, `v2`"):
+        gym.make("GetUp-Wolfgang-v3")
 
 
 # --- Gymnasium registration --------------------------------------------------------------------
+
+
+def test_v0_is_deprecated_with_a_warning_naming_v1():
+    """A user sees our warning for v0 and nothing for v1 (Gymnasium would call v1 out of date)."""
+    code = (
+        "import warnings, gymnasium as gym\n"
+        "with warnings.catch_warnings(record=True) as w:\n"
+        "    for v in ('v0', 'v1', 'v2'):\n"
+        f"        gym.make(f'getup_bench:GetUp-LOO-Wolfgang-{{v}}', train_bank_size={TINY}).close()\n"
+        "print([(w_.category.__name__, str(w_.message)[:60]) for w_ in w])"
+    )
+    env = {**os.environ, "PYTHONWARNINGS": "default"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == str(
+        [("FutureWarning", "GetUp-LOO-Wolfgang-v0 uses the deprecated task semantics v0,")]
+    ), out.stdout
 
 
 def test_every_id_registered_with_gymnasium():
@@ -134,7 +184,7 @@ def test_every_id_registered_with_gymnasium():
         assert es.entry_point == "getup_bench.tasks.envs:GetUpEnv"
         assert es.vector_entry_point == "getup_bench.tasks.envs:GetUpVectorEnv"
         assert es.kwargs == {"task_id": task_id}
-        assert es.max_episode_steps == 100
+        assert es.max_episode_steps == (100 if task_id.endswith("-v0") else 101)
     assert isinstance(getup_bench.__version__, str) and getup_bench.__version__
 
 
@@ -171,10 +221,14 @@ def test_make_vec_default_is_our_batched_env():
 
 def test_family_modules_cover_the_registry():
     ids = [i for m in FAMILY_MODULES.values() for i in m.TASK_IDS]
-    assert sorted(ids) == sorted(TASKS)
+    assert sorted(ids) == sorted(i for i in TASKS if i.endswith("-v0"))
     for family, m in FAMILY_MODULES.items():
         assert all(TASKS[i].family == family for i in m.TASK_IDS)
         assert m.__name__.endswith("_v0") and callable(m.env) and callable(m.vec_env)
+    for v, modules in VERSION_MODULES.items():
+        ids = [i for m in modules for i in m.TASK_IDS]
+        assert sorted(ids) == sorted(i for i in TASKS if i.endswith(f"-{v}"))
+        assert all(m.__name__.endswith(f"_{v}") for m in modules)
 
 
 def test_family_selectors():
@@ -184,6 +238,7 @@ def test_family_selectors():
     assert all_v0.spec().id == "GetUp-All-v0"
     assert procedural_v0.spec().id == "GetUp-Procedural-v0"
     assert scale_v0.spec("wolfgang", 3).id == "GetUp-Scale-Wolfgang-k3-v0"
+    assert loo_v1.spec("Nugus").id == "GetUp-LOO-Nugus-v1" and scale_v2.spec("sigmaban", 2).semantics == "v2"
     assert scale_v0.spec(target="sigmaban", k="diverse3").id == "GetUp-Scale-Sigmaban-Diverse3-v0"
     assert {
         scale_v0.spec(t, k).id for t in ("wolfgang", "sigmaban") for k in [*range(1, 7), "diverse3"]
@@ -226,7 +281,7 @@ def _kwargs(task_id: str) -> dict:
     return kw
 
 
-@pytest.mark.parametrize("task_id", list(TASKS))
+@pytest.mark.parametrize("task_id", API_IDS)
 def test_api_single(task_id):
     env = gym.make(task_id, **_kwargs(task_id))
     try:
@@ -237,7 +292,7 @@ def test_api_single(task_id):
         env.close()
 
 
-@pytest.mark.parametrize("task_id", list(TASKS))
+@pytest.mark.parametrize("task_id", API_IDS)
 def test_api_vector(task_id):
     venv = gym.make_vec(task_id, num_envs=3, **_kwargs(task_id))
     try:

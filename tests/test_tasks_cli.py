@@ -37,12 +37,13 @@ def test_tasks_list(capsys):
 
 
 def test_tasks_list_family_and_json(capsys):
-    rc, out, _ = run(capsys, "tasks", "list", "--family", "scale")
+    rc, out, _ = run(capsys, "tasks", "list", "--family", "scale", "--task-version", "v1")
     assert rc == 0 and sum(line.startswith("GetUp-Scale-") for line in out.splitlines()) == 14
-    assert "GetUp-All-v0" not in out
+    assert "GetUp-All-v1" not in out and "-v0 " not in out
     rc, out, _ = run(capsys, "tasks", "list", "--family", "loo", "--json")
     specs = json.loads(out)
     assert [s["id"] for s in specs] == [i for i, s in TASKS.items() if s.family == "loo"]
+    assert {s["semantics"] for s in specs} == {"v0", "v1", "v2"}
     assert all(s["hash"] == TASKS[s["id"]].hash for s in specs)
     with pytest.raises(SystemExit):
         main(["tasks", "list", "--family", "nope"])

@@ -8,7 +8,10 @@ drives them through four calls:
 * :meth:`Backend.step` advances every slot by ``substeps`` physics steps while ramping the 5 pitch
   targets (left and right alike) from ``ctrl_from`` to ``ctrl_to``, and returns the benchmark
   sensor block (:data:`getup_bench.robots.robot.BLOCK_LAYOUT`) at the requested substeps,
-* :meth:`Backend.read` returns that block for the current state.
+* :meth:`Backend.read` returns that block for the current state,
+* :meth:`Backend.read_q` returns the pitch joint angles of the current state (after the last
+  integration: a block recorded at a substep reads the state before that substep's integration),
+* :meth:`Backend.set_ctrl` rewrites the held targets of a set of slots.
 
 Arrays are numpy on the CPU backend and torch tensors on GPU backends (``xp`` is the namespace).
 """
@@ -69,8 +72,11 @@ class Backend(abc.ABC):
 
     # --- physics ----------------------------------------------------------------------------
     @abc.abstractmethod
-    def set_state(self, env_ids: np.ndarray, robot: int, qpos: np.ndarray, ctrl: np.ndarray) -> None:
-        """Put slots ``env_ids`` on ``robots[robot]`` at (qpos, ctrl) with zero velocity and time 0.
+    def set_state(
+        self, env_ids: np.ndarray, robot: int, qpos: np.ndarray, ctrl: np.ndarray, qvel: np.ndarray | None = None
+    ) -> None:
+        """Put slots ``env_ids`` on ``robots[robot]`` at (qpos, ctrl) with velocity ``qvel`` (default
+        zero) and time 0.
 
         Backends with ``can_switch_robots = False`` raise if a slot is bound to another robot.
         """
@@ -95,7 +101,15 @@ class Backend(abc.ABC):
 
     @abc.abstractmethod
     def read(self):
-        """(num_envs, BLOCK_SIZE) sensor block of the current state."""
+        """(num_envs, BLOCK_SIZE) sensor block recorded at the last physics step."""
+
+    @abc.abstractmethod
+    def read_q(self):
+        """(num_envs, 5) left pitch joint angles (PITCH_DOFS order) of the current state, float64."""
+
+    @abc.abstractmethod
+    def set_ctrl(self, env_ids, robot: int, ctrl) -> None:
+        """Replace the held targets (all actuators, (len(env_ids), nu)) of slots ``env_ids``."""
 
     def get_qpos(self, env_id: int) -> np.ndarray:
         """Current qpos of one slot as numpy (for rendering and debugging; not a hot path)."""

@@ -36,6 +36,9 @@ class MujocoCPUBackend(Backend):
         # Per robot: state rows for every slot (only rows of slots on that robot are meaningful).
         self._state = [np.zeros((num_envs, n)) for n in self._nstate]
         self._ctrl = [np.tile(r.hold_ctrl(), (num_envs, 1)) for r in self.robots]
+        # The solver's warm start at the start of each control step: zero (as on MuJoCo-Warp), or a
+        # recorded one given to set_state; a reused thread's MjData would carry another slot's.
+        self._warm = [np.zeros((num_envs, m.nv)) for m in self._models]
         self._slot_models: list[list[mujoco.MjModel] | None] = [None] * len(self.robots)
         self._env_robot = np.zeros(num_envs, dtype=np.int64)
         self._all_ids = np.arange(num_envs)
@@ -44,6 +47,7 @@ class MujocoCPUBackend(Backend):
         self._ramps: dict[int, np.ndarray] = {}
         self._block = np.zeros((num_envs, BLOCK_SIZE))
         self._pitch_cols = [r.pitch_actuators.reshape(-1) for r in self.robots]
+        self._q_cols = [1 + r.pitch_qpos[0] for r in self.robots]  # left pitch qpos in a state row
         # Every slot starts on robot 0 at its nominal pose, so read() is valid before any reset.
         for r in range(len(self.robots)):
             data = self._datas[r][0]
@@ -103,9 +107,11 @@ class MujocoCPUBackend(Backend):
             np.ascontiguousarray(control, dtype=np.float64),
             skip_checks=True,
             nstep=nstep,
+            initial_warmstart=np.ascontiguousarray(self._warm[r][ids]),
             state=state,
             sensordata=sensors,
         )
+        self._warm[r][ids] = 0.0
         return state, sensors
 
     def _ramp(self, substeps: int) -> np.ndarray:
@@ -114,8 +120,11 @@ class MujocoCPUBackend(Backend):
         return self._ramps[substeps]
 
     # --- Backend API ------------------------------------------------------------------------
-    def set_state(self, env_ids, robot, qpos, ctrl) -> None:
-        """Sensor readings refresh on the next ``advance``/``step`` (the task layer advances once)."""
+    def set_state(self, env_ids, robot, qpos, ctrl, qvel=None, warmstart=None) -> None:
+        """Sensor readings refresh on the next ``advance``/``step`` (the task layer advances once).
+
+        ``warmstart`` (nv per slot): the solver's warm start for the next step (default zero), to
+        resume a recorded state exactly."""
         ids = np.asarray(env_ids, dtype=np.int64)
         qpos = np.atleast_2d(np.asarray(qpos, dtype=np.float64))
         ctrl = np.atleast_2d(np.asarray(ctrl, dtype=np.float64))
@@ -134,8 +143,12 @@ class MujocoCPUBackend(Backend):
         # FULLPHYSICS layout: time, qpos, qvel, act, history, mocap, plugin state.
         states[:, 0] = 0.0
         states[:, 1 : 1 + m.nq] = qpos
+        if qvel is not None:
+            states[:, 1 + m.nq : 1 + m.nq + m.nv] = np.asarray(qvel, dtype=np.float64).reshape(ids.size, m.nv)
         self._state[robot][ids] = states
         self._ctrl[robot][ids] = ctrl
+        warm = 0.0 if warmstart is None else np.asarray(warmstart, dtype=np.float64).reshape(ids.size, m.nv)
+        self._warm[robot][ids] = warm
 
     def set_model_fields(self, env_ids, robot, fields) -> None:
         ids = np.asarray(env_ids, dtype=np.int64)
@@ -185,6 +198,16 @@ class MujocoCPUBackend(Backend):
 
     def read(self) -> np.ndarray:
         return self._block.copy()
+
+    def read_q(self) -> np.ndarray:
+        q = np.empty((self.num_envs, 5))
+        for r, ids in self._groups():
+            q[ids] = self._state[r][ids[:, None], self._q_cols[r]]
+        return q
+
+    def set_ctrl(self, env_ids, robot, ctrl) -> None:
+        ids = np.asarray(env_ids, dtype=np.int64)
+        self._ctrl[robot][ids] = np.asarray(ctrl, dtype=np.float64).reshape(ids.size, -1)
 
     def get_qpos(self, env_id: int) -> np.ndarray:
         r = int(self._env_robot[env_id])

@@ -380,6 +380,7 @@ class WarpBackend(Backend):
                 for d in self._d
             ]
         self._c0_t, self._c1_t = wp.to_torch(self._c0), wp.to_torch(self._c1)
+        self._q_cols = [torch.as_tensor(r.pitch_qpos[0], device=self._tdev) for r in self.robots]
         self._ok_t, self._mask_t = wp.to_torch(self._ok), wp.to_torch(self._mask)
         self._block_t = wp.to_torch(self._block)[0]
         self._flags_t = wp.to_torch(self._flags)
@@ -564,7 +565,7 @@ class WarpBackend(Backend):
         )
 
     # --- Backend API ------------------------------------------------------------------------
-    def set_state(self, env_ids, robot, qpos, ctrl) -> None:
+    def set_state(self, env_ids, robot, qpos, ctrl, qvel=None) -> None:
         """Sensor readings refresh on the next ``advance``/``step`` (the task layer advances once)."""
         local = self._local(env_ids, robot)
         m = self.robots[robot].model
@@ -578,7 +579,7 @@ class WarpBackend(Backend):
         v = self._views[robot]
         v["qpos"][local] = qpos
         v["ctrl"][local] = ctrl
-        v["qvel"][local] = 0.0
+        v["qvel"][local] = 0.0 if qvel is None else self.asarray(qvel, torch.float32).reshape(-1, m.nv)
         v["qacc_warmstart"][local] = 0.0
         v["time"][local] = 0.0
         if v["act"].shape[-1]:
@@ -679,6 +680,14 @@ class WarpBackend(Backend):
 
     def read(self):
         return self._block_t.to(torch.float64)
+
+    def read_q(self):
+        parts = [v["qpos"][:, self._q_cols[r]] for r, v in enumerate(self._views)]
+        return torch.cat(parts).to(torch.float64)
+
+    def set_ctrl(self, env_ids, robot, ctrl) -> None:
+        local = self._local(env_ids, robot)
+        self._views[robot]["ctrl"][local] = self.asarray(ctrl, torch.float32).reshape(local.shape[0], -1)
 
     def get_qpos(self, env_id: int) -> np.ndarray:
         r = int(self._env_robot[env_id])

@@ -33,6 +33,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", help="seeds, e.g. 0-9 or 0,2,5 (default 0-9)")
     p.add_argument("--steps", type=int, help="training steps per run (default: the preset's)")
     p.add_argument(
+        "--task-version",
+        help="task version a protocol or family:NAME expands to: v1 (the paper's task, default), v2, v0",
+    )
+    p.add_argument(
         "--run-args",
         default="",
         metavar="ARGS",
@@ -81,7 +85,14 @@ def _default_preset(agent: str, preset: str | None) -> str:
 
 
 def _config(args: argparse.Namespace):
-    from getup_bench.sweep.spec import PROTOCOLS, SweepConfigError, load_config, parse_seeds, protocol_config
+    from getup_bench.sweep.spec import (
+        PROTOCOLS,
+        SweepConfigError,
+        check_task_version,
+        load_config,
+        parse_seeds,
+        protocol_config,
+    )
 
     run_args = tuple(shlex.split(args.run_args))
     try:
@@ -91,10 +102,13 @@ def _config(args: argparse.Namespace):
                 raise CliError(f"protocol {args.protocol} needs --agent NAME")
             preset = _default_preset(args.agent, args.preset)
             kw = {"seeds": seeds} if seeds else {}
+            if args.task_version:
+                kw["version"] = check_task_version(args.task_version, "--task-version")
             cfg = protocol_config(
                 args.protocol, args.agent, preset, steps=args.steps, run_args=run_args, **kw
             )
-            out = args.out or f"sweeps/{args.protocol}-{args.agent}-{preset}"
+            tag = f"-{args.task_version}" if args.task_version else ""
+            out = args.out or f"sweeps/{args.protocol}{tag}-{args.agent}-{preset}"
             return cfg, Path(out)
         path = Path(args.protocol)
         if path.suffix not in (".toml", ".yaml", ".yml") and not path.exists():
@@ -103,7 +117,8 @@ def _config(args: argparse.Namespace):
                 "or `sweep status DIR` / `sweep report DIR`"
             )
         defaults = {"agent": args.agent, "preset": args.preset, "seeds": list(seeds) if seeds else None,
-                    "steps": args.steps, "run_args": list(run_args) or None}  # fmt: skip
+                    "steps": args.steps, "run_args": list(run_args) or None,
+                    "task_version": args.task_version}  # fmt: skip
         cfg = load_config(path, defaults)
     except SweepConfigError as exc:
         raise CliError(str(exc)) from None

@@ -8,7 +8,16 @@ import json
 from collections.abc import Sequence
 
 from getup_bench.cli import CliError
-from getup_bench.tasks.registry import ROBOT_TOKENS, ROBOTS, TASKS, UnknownTaskError, get_spec
+from getup_bench.tasks.registry import (
+    EPISODE_STEPS,
+    ROBOT_TOKENS,
+    ROBOTS,
+    TASKS,
+    VERSION_NOTES,
+    VERSIONS,
+    UnknownTaskError,
+    get_spec,
+)
 from getup_bench.tasks.spec import TaskSpec
 
 FAMILIES = ("specialist", "loo", "all", "scale", "procedural")
@@ -21,6 +30,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     lst = sub.add_parser("list", help="table of task ids with their train, eval and zero-shot robots")
     lst.add_argument("--family", choices=FAMILIES, help="only this task family")
+    lst.add_argument(
+        "--task-version", choices=VERSIONS, help="only this task version (v1: the paper's task; v0: deprecated)"
+    )
     lst.add_argument("--json", action="store_true", help="print the specs as JSON")
     lst.set_defaults(func=cmd_list)
 
@@ -66,13 +78,16 @@ def _spec(task_id: str, assets: str | None = None) -> TaskSpec:
 
 
 def cmd_list(args: argparse.Namespace) -> int:
-    specs = [s for s in TASKS.values() if args.family in (None, s.family)]
+    specs = [
+        s for s in TASKS.values() if args.family in (None, s.family) and args.task_version in (None, s.semantics)
+    ]
     if args.json:
         print(json.dumps([{**s.to_dict(), "hash": s.hash} for s in specs], indent=2))
         return 0
     rows = [(s.id, s.family, _train(s), _robots(s.eval_robots), _robots(s.zero_shot_robots)) for s in specs]
     print(format_table(("id", "family", "train robots", "eval robots", "zero-shot"), rows))
-    print(f"\n{len(specs)} task(s). `getup-bench tasks show ID` describes one.")
+    versions = "; ".join(f"{v}: {VERSION_NOTES[v]}" for v in VERSIONS)
+    print(f"\n{len(specs)} task(s) ({versions}). `getup-bench tasks show ID` describes one.")
     return 0
 
 
@@ -80,10 +95,11 @@ def _fields(obj) -> list[tuple[str, object]]:
     return [(f.name, getattr(obj, f.name)) for f in dataclasses.fields(obj)]
 
 
-def semantics_constants() -> dict[str, object]:
-    from getup_bench.tasks.semantics import V0
+def semantics_constants(version: str = "v0") -> dict[str, object]:
+    from getup_bench.tasks.semantics import semantics_of
 
-    return {**dict(_fields(V0)), "taps": V0.taps}
+    sem = semantics_of(version)
+    return {**dict(_fields(sem)), "taps": sem.taps}
 
 
 def describe(spec: TaskSpec) -> str:
@@ -96,10 +112,11 @@ def describe(spec: TaskSpec) -> str:
         f"  train robots   {_train(spec)}",
         f"  eval robots    {_robots(spec.eval_robots)}",
         f"  zero-shot      {_robots(spec.zero_shot_robots)}",
-        f"  gymnasium      gymnasium.make('getup_bench:{spec.id}'), make_vec(..., num_envs=N); 100 steps",
-        f"  semantics      {spec.semantics}",
+        f"  gymnasium      gymnasium.make('getup_bench:{spec.id}'), make_vec(..., num_envs=N); "
+        f"{EPISODE_STEPS[spec.semantics]} steps",
+        f"  semantics      {spec.semantics} ({VERSION_NOTES[spec.semantics]})",
     ]
-    lines += [f"    {k:<20} {v}" for k, v in semantics_constants().items() if k != "version"]
+    lines += [f"    {k:<20} {v}" for k, v in semantics_constants(spec.semantics).items() if k != "version"]
     for title, dr in (("train", spec.train_randomization), ("eval", spec.eval_randomization)):
         ranges = ", ".join(f"{k} ±{v:g}" for k, v in _fields(dr))
         off = all(v == 0 for _, v in _fields(dr))
@@ -121,7 +138,7 @@ def describe(spec: TaskSpec) -> str:
 def cmd_show(args: argparse.Namespace) -> int:
     spec = _spec(args.task_id, args.assets)
     if args.json:
-        out = {**spec.to_dict(), "hash": spec.hash, "semantics_constants": semantics_constants()}
+        out = {**spec.to_dict(), "hash": spec.hash, "semantics_constants": semantics_constants(spec.semantics)}
         print(json.dumps(out, indent=2))
     else:
         print(describe(spec))

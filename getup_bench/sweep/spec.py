@@ -118,15 +118,32 @@ def parse_seeds(value: Any, where: str = "seeds") -> tuple[int, ...]:
     return tuple(sorted(set(items)))
 
 
-def protocol_tasks(name: str) -> list[str]:
-    """The task ids of a paper protocol, from the registry."""
+DEFAULT_TASK_VERSION = "v1"  # protocols and family:NAME expand to the paper's task unless told
+
+
+def check_task_version(version: Any, where: str = "task_version") -> str:
+    from getup_bench.tasks.registry import VERSIONS
+
+    if version not in VERSIONS:
+        raise SweepConfigError(f"{where}: a task version, one of {', '.join(VERSIONS)}; got {version!r}")
+    return version
+
+
+def family_tasks(family: str, version: str = DEFAULT_TASK_VERSION) -> list[str]:
+    """The registry's task ids of ``family`` at task ``version``."""
     from getup_bench.tasks import task_ids
 
+    return [t for t in task_ids(family) if t.endswith(f"-{version}")]
+
+
+def protocol_tasks(name: str, version: str = DEFAULT_TASK_VERSION) -> list[str]:
+    """The task ids of a paper protocol at task ``version``, from the registry."""
     if name not in PROTOCOLS:
         raise SweepConfigError(
             f"unknown protocol {name!r}; known: {', '.join(PROTOCOLS)} or a sweep .toml file"
         )
-    return [t for fam in PROTOCOLS[name] for t in task_ids(fam)]
+    check_task_version(version)
+    return [t for fam in PROTOCOLS[name] for t in family_tasks(fam, version)]
 
 
 def check_task(task: str, where: str = "task") -> str:
@@ -191,16 +208,18 @@ def protocol_config(
     seeds: Iterable[int] = PAPER_SEEDS,
     steps: int | None = None,
     run_args: Sequence[str] = (),
+    version: str = DEFAULT_TASK_VERSION,
 ) -> SweepConfig:
-    """A paper protocol for one agent+preset."""
+    """A paper protocol for one agent+preset, on task ``version``."""
     check_name(agent, "agent", "--agent")
     check_name(preset, "preset", "--preset")
-    return SweepConfig(
-        f"{name}:{agent}-{preset}", grid(protocol_tasks(name), [agent], [preset], seeds, steps, run_args)
-    )
+    tasks = protocol_tasks(name, version)
+    return SweepConfig(f"{name}:{agent}-{preset}", grid(tasks, [agent], [preset], seeds, steps, run_args))
 
 
-_TOP_KEYS = {"name", "agents", "agent", "presets", "preset", "seeds", "steps", "run_args", "grid", "runs"}
+_TOP_KEYS = {
+    "name", "agents", "agent", "presets", "preset", "seeds", "steps", "run_args", "grid", "runs", "task_version",
+}  # fmt: skip
 _GRID_KEYS = {"tasks", "agents", "agent", "presets", "preset", "seeds", "steps", "run_args"}
 _RUN_KEYS = {"task", "agent", "preset", "seed", "seeds", "steps", "run_args"}
 
@@ -229,19 +248,17 @@ def _names(table: Mapping[str, Any], plural: str, defaults: Mapping[str, Any], w
     raise SweepConfigError(f"{where}: no {singular} given (set {plural} = [...] here or at the top level)")
 
 
-def _tasks(raw: Any, where: str) -> list[str]:
-    """Task ids; a protocol name (``paper-loo``) or ``family:NAME`` expands to its tasks."""
-    from getup_bench.tasks import task_ids
-
+def _tasks(raw: Any, where: str, version: str = DEFAULT_TASK_VERSION) -> list[str]:
+    """Task ids; a protocol name (``paper-loo``) or ``family:NAME`` expands to its ``version`` tasks."""
     if not isinstance(raw, list) or not raw:
         raise SweepConfigError(f'{where}.tasks: a non-empty list, e.g. ["GetUp-Bez1-v0", "paper-loo"]')
     out: list[str] = []
     for i, t in enumerate(raw):
         if isinstance(t, str) and t in PROTOCOLS:
-            out += protocol_tasks(t)
+            out += protocol_tasks(t, version)
         elif isinstance(t, str) and t.startswith("family:"):
             fam = t.split(":", 1)[1]
-            ids = task_ids(fam)
+            ids = family_tasks(fam, version)
             if not ids:
                 raise SweepConfigError(f"{where}.tasks[{i}]: no task family {fam!r}")
             out += ids
@@ -257,6 +274,7 @@ def config_from_dict(
 
     Layout: top-level defaults (``agents``, ``presets``, ``seeds``, ``steps``, ``run_args``), then
     ``[[grid]]`` tables (``tasks`` × agents × presets × seeds) and/or ``[[runs]]`` tables.
+    ``task_version`` (default v1) is the version protocols and ``family:NAME`` expand to.
     """
     _unknown(data, _TOP_KEYS, source)
     top = {k: v for k, v in (defaults or {}).items() if v is not None} | {
@@ -269,6 +287,7 @@ def config_from_dict(
         raise SweepConfigError(f"{source}: use [[grid]] and [[runs]] tables (arrays of tables)")
     if not grids and not runs_t:
         raise SweepConfigError(f"{source}: defines no runs; add a [[grid]] (tasks = [...]) or [[runs]] table")
+    version = check_task_version(top.get("task_version", DEFAULT_TASK_VERSION), f"{source}: task_version")
     runs: list[Run] = []
     for i, g in enumerate(grids):
         where = f"{source}: grid[{i}]"
@@ -278,7 +297,7 @@ def config_from_dict(
         if "tasks" not in g:
             raise SweepConfigError(f"{where}: needs tasks = [...]")
         runs += grid(
-            _tasks(g["tasks"], where),
+            _tasks(g["tasks"], where, version),
             _names(g, "agents", top, where),
             _names(g, "presets", top, where),
             parse_seeds(g.get("seeds", top.get("seeds", list(PAPER_SEEDS))), f"{where}.seeds"),

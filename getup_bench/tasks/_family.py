@@ -1,6 +1,6 @@
 """The shared builder of the PettingZoo-style task-family modules (``loo_v0`` etc.).
 
-Each family module is ``Family(...).export(globals())``: it gets ``TASK_IDS``, ``spec(...)``,
+Each family module is ``family(name, version).export(globals())``: it gets ``TASK_IDS``, ``spec(...)``,
 ``env(...)`` (``gymnasium.make``) and ``vec_env(..., num_envs=16)`` (``gymnasium.make_vec``, our
 batched env). The family's selector arguments (``robot``, ``target``/``k``) pick one task id.
 """
@@ -45,14 +45,18 @@ def _scale_key(k: int | str) -> str:
 
 @dataclass(frozen=True)
 class Family:
-    """One task family: its id and how the selector arguments map to one id."""
+    """One task family of one version: how the selector arguments map to one id."""
 
     family: str
-    select: Callable[..., str]  # selector kwargs -> task id
+    select: Callable[..., str]  # selector kwargs -> task id without its version suffix
+    version: str = "v0"
 
     @property
     def task_ids(self) -> list[str]:
-        return task_ids(self.family)
+        return [i for i in task_ids(self.family) if i.endswith(f"-{self.version}")]
+
+    def task_id(self, *args: Any, **selector: Any) -> str:
+        return f"{self.select(*args, **selector)}-{self.version}"
 
     def export(self, namespace: dict[str, Any]) -> None:
         """Define ``TASK_IDS``, ``spec``, ``env`` and ``vec_env`` in a family module's namespace."""
@@ -60,7 +64,7 @@ class Family:
         params = list(sig.parameters.values())
 
         def spec(*args: Any, assets: str | None = None, **selector: Any) -> TaskSpec:
-            return get_spec(self.select(*args, **selector), assets=assets)
+            return get_spec(self.task_id(*args, **selector), assets=assets)
 
         def env(*args: Any, **kwargs: Any) -> gymnasium.Env:
             task_id, kwargs = self._split(params, args, kwargs)
@@ -71,7 +75,7 @@ class Family:
             return gymnasium.make_vec(task_id, num_envs=num_envs, **kwargs)
 
         sel = ", ".join(p.name for p in params)
-        what = f"the {self.family} task" + (f" selected by ({sel})" if sel else "")
+        what = f"the {self.family} {self.version} task" + (f" selected by ({sel})" if sel else "")
         spec.__doc__ = f"The frozen TaskSpec of {what}; ``assets='uhg'`` for the official models."
         env.__doc__ = f"``gymnasium.make`` of {what}; other kwargs go to GetUpEnv (split, seed, ...)."
         vec_env.__doc__ = f"``gymnasium.make_vec`` of {what}: the batched GetUpVectorEnv."
@@ -91,7 +95,7 @@ class Family:
         for n in names[len(args) :]:
             if n in kwargs:
                 selector[n] = kwargs.pop(n)
-        return self.select(**selector), kwargs
+        return self.task_id(**selector), kwargs
 
 
 def _signature(fn: Callable, params: list[inspect.Parameter], var: bool) -> inspect.Signature:
@@ -103,31 +107,39 @@ def _signature(fn: Callable, params: list[inspect.Parameter], var: bool) -> insp
 
 
 def _specialist(robot: str) -> str:
-    return f"GetUp-{ROBOT_TOKENS[robot_name(robot)]}-v0"
+    return f"GetUp-{ROBOT_TOKENS[robot_name(robot)]}"
 
 
 def _loo(robot: str) -> str:
     """``robot`` is the held-out (zero-shot) robot."""
-    return f"GetUp-LOO-{ROBOT_TOKENS[robot_name(robot)]}-v0"
+    return f"GetUp-LOO-{ROBOT_TOKENS[robot_name(robot)]}"
 
 
 def _all() -> str:
-    return "GetUp-All-v0"
+    return "GetUp-All"
 
 
 def _scale(target: str, k: int | str) -> str:
     t = robot_name(target, tuple(SCALING_SETS), "scaling target")
-    return f"GetUp-Scale-{ROBOT_TOKENS[t]}-{_scale_key(k)}-v0"
+    return f"GetUp-Scale-{ROBOT_TOKENS[t]}-{_scale_key(k)}"
 
 
 def _procedural() -> str:
-    return "GetUp-Procedural-v0"
+    return "GetUp-Procedural"
 
 
-FAMILIES: dict[str, Family] = {
-    "specialist": Family("specialist", _specialist),
-    "loo": Family("loo", _loo),
-    "all": Family("all", _all),
-    "scale": Family("scale", _scale),
-    "procedural": Family("procedural", _procedural),
+_SELECTORS: dict[str, Callable[..., str]] = {
+    "specialist": _specialist,
+    "loo": _loo,
+    "all": _all,
+    "scale": _scale,
+    "procedural": _procedural,
 }
+
+
+def family(name: str, version: str) -> Family:
+    """The family ``name`` ("specialist", "loo", "all", "scale", "procedural") of task ``version``."""
+    return Family(name, _SELECTORS[name], version)
+
+
+FAMILIES: dict[str, Family] = {name: family(name, "v0") for name in _SELECTORS}  # v0, as released

@@ -76,7 +76,7 @@ def torso_length(robot: Robot) -> float:
 
 
 class GetUpCore:
-    """Batched episodes of the v0 get-up task on one backend."""
+    """Batched episodes of the get-up task (any :class:`~getup_bench.tasks.semantics.Semantics`)."""
 
     def __init__(
         self,
@@ -84,7 +84,7 @@ class GetUpCore:
         banks: list[Bank],
         randomization: DomainRandomization,
         seed: int | None = None,
-        semantics: sem.SemanticsV0 = sem.V0,
+        semantics: sem.Semantics = sem.V0,
     ):
         if len(banks) != len(backend.robots):
             raise ValueError("one bank per backend robot is required")
@@ -108,7 +108,7 @@ class GetUpCore:
         lo = np.stack([r.pitch_ctrlrange[:, 0] for r in self.robots])
         hi = np.stack([r.pitch_ctrlrange[:, 1] for r in self.robots])
         self._ctrl_lo, self._ctrl_hi = backend.asarray(lo, f64), backend.asarray(hi, f64)
-        self._nominal_h = backend.asarray([r.nominal_head_height for r in self.robots], f64)
+        self._nominal_h = backend.asarray([sem.nominal_head_height(r, semantics) for r in self.robots], f64)
         # On the backend's device once: each reset tiles them there (a host array would be a
         # blocking host-to-device copy per field and reset on CUDA).
         self._nominal_fields = [
@@ -116,6 +116,8 @@ class GetUpCore:
             for i in range(len(self.robots))
         ]
         self._torso_len = [torso_length(r) for r in self.robots]
+        # v1: the shoulder-roll hold targets are written after the reset's physics step (upstream).
+        self._arms_in = [_arms_in_targets(r) for r in self.robots]
         zeros = lambda *s: xp.zeros(s, dtype=f64, device=dev) if _is_torch(xp) else np.zeros(s)  # noqa: E731
         self.ctrl = zeros(n, 5)
         self.prev_action = zeros(n, 5)
@@ -158,6 +160,7 @@ class GetUpCore:
             self._check_bound_robots(ids, robots)
         robots = be.asarray(robots, xp.int64)
         single = len(self.robots) == 1  # every slot is robot 0: no nonzero() (a device sync)
+        held = []
         for r in range(len(self.robots)):
             sel = xp.arange(k, dtype=xp.int64, device=be.device) if single else xp.nonzero(robots == r)[0]
             if int(sel.shape[0]) == 0:
@@ -176,7 +179,15 @@ class GetUpCore:
             if self.randomize:
                 be.set_model_fields(rid, r, self._sample_fields(r, int(sel.shape[0])))
             self.ctrl[rid] = c[:, self.robots[r].pitch_actuators[0]]
+            held.append((rid, r, c))
         be.advance(ids, 1)  # upstream takes one physics step after writing the state
+        if self.sem.q_after_step:  # ... and only then takes the arms in (shoulder roll -/+5 deg)
+            for rid, r, c in held:
+                cols, values = self._arms_in[r]
+                if cols.size:
+                    c = c.clone() if hasattr(c, "clone") else c.copy()
+                    c[:, cols] = be.asarray(values, c.dtype)
+                    be.set_ctrl(rid, r, c)
         lo, hi = self.sem.time_ratio_range
         self.time_ratio[ids] = self.sampler.uniform(lo, hi, (k,))
         if self.imu_rotation is not None:
@@ -189,7 +200,11 @@ class GetUpCore:
         block = be.read()[ids]
         now = sem.Readings.parse(block)
         off = None if self.imu_rotation is None else self.imu_rotation[ids]
-        return sem.observation(now, now, now.q, self.ctrl[ids], self.prev_action[ids], off, self.sem)
+        q = be.read_q()[ids] if self.sem.q_after_step else now.q
+        h = sem.head_height(now.head_z, now.feet_z, self.sem)
+        return sem.observation(
+            q, q, self.ctrl[ids], now.trunk_quat, now.gyro, h, self.prev_action[ids], off, self.sem
+        )
 
     def _check_bound_robots(self, ids, robots) -> None:
         """Explicit ``robots`` on a backend whose slots are bound to robots must be the slots' own."""
@@ -253,19 +268,27 @@ class GetUpCore:
         )
         blocks, ok = self.backend.step(self.ctrl, target, s.substeps, s.taps)
         delayed, lagged, final = (sem.Readings.parse(blocks[i]) for i in range(3))
-        obs = sem.observation(final, delayed, lagged.q, target, action, self.imu_rotation, s)
+        q = self.backend.read_q() if s.q_after_step else final.q
+        gyro = delayed.gyro if s.gyro_delayed else final.gyro
+        shown = self.prev_action if s.obs_previous_action else action
+        h_seen = sem.head_height(delayed.head_z, delayed.feet_z, s)
+        obs = sem.observation(
+            q, lagged.q, target, delayed.trunk_quat, gyro, h_seen, shown, self.imu_rotation, s
+        )
         h = sem.head_height(final.head_z, final.feet_z, s)
         pitch = sem.trunk_pitch(final.trunk_quat)
-        rew = sem.reward(h, pitch, action, self.prev_action, final.self_contact, s)
+        nominal = self._nominal_h[robot]
+        rew = sem.reward(h, pitch, action, self.prev_action, final.self_contact, nominal, s)
         self.steps += 1
         ok = self.backend.asarray(ok)
         terminated = sem.terminated(pitch, final.gyro, s) | ~ok
         truncated = (self.steps >= s.max_steps) & ~terminated
-        band = sem.in_stand_band(h, self._nominal_h[robot], s) & ok
+        band = sem.in_stand_band(h, nominal, s) & ok
         self.stand_step = xp.where(band & ~self.stand, self.steps, self.stand_step)
         self.stand = band
         success = self.stand & ~terminated
-        tts = xp.where(success, self.stand_step * s.control_dt, xp.full_like(rew, float("nan")))
+        tts = self.stand_step * s.control_dt - s.time_to_stand_lag
+        tts = xp.where(success, tts, xp.full_like(rew, float("nan")))
         # A blown-up slot returns finite zeros; it is terminated and reset by the front.
         obs = xp.where(ok[:, None], obs, xp.zeros_like(obs))
         rew = xp.where(ok, rew, xp.zeros_like(rew))
@@ -300,6 +323,14 @@ class GetUpCore:
         raise ValueError(
             f"action is NaN or infinite for envs {envs} in {where}; actions must be finite rad/s"
         )
+
+
+def _arms_in_targets(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """Actuator ids and targets of the shoulder rolls taken in after a reset (as in hold_ctrl)."""
+    m, hold = robot.model, robot.hold_ctrl()
+    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{s}_shoulder_roll") for s in ("left", "right")]
+    ids = np.array([i for i in ids if i >= 0], dtype=np.int64)
+    return ids, hold[ids]
 
 
 def _is_torch(xp) -> bool:

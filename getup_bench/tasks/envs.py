@@ -122,7 +122,24 @@ def make_core(
     if banks is None:
         banks = task_banks(spec, robots, split, progress, train_size=train_bank_size)
     be = make_backend(backend, robots, num_envs, device=device)
-    return spec, GetUpCore(be, banks, _randomization(spec, split, randomize), seed=seed)
+    semantics = sem.semantics_of(spec.semantics)
+    return spec, GetUpCore(be, banks, _randomization(spec, split, randomize), seed=seed, semantics=semantics)
+
+
+def warn_if_deprecated(spec: TaskSpec, stacklevel: int = 3) -> None:
+    """A FutureWarning naming the successor when ``spec`` uses a deprecated task version."""
+    from getup_bench.tasks.registry import DEPRECATED
+
+    new = DEPRECATED.get(spec.semantics)
+    if new is not None:
+        successor = spec.id.removesuffix(f"-{spec.semantics}") + f"-{new}"
+        warnings.warn(
+            f"{spec.id} uses the deprecated task semantics {spec.semantics}, whose observation timing "
+            f"differs from the paper's released environment; use {successor} (docs/task-v1.md). "
+            f"{spec.semantics} stays registered, unchanged, so its results keep their meaning",
+            FutureWarning,
+            stacklevel=stacklevel,
+        )
 
 
 def _explicit_state(core: GetUpCore, state: dict, robot: str | None):
@@ -158,12 +175,13 @@ def _robot_index(core: GetUpCore, name: str) -> int:
 
 
 class GetUpEnv(gym.Env):
-    """One get-up episode at a time (Gymnasium API). Episodes end by termination or after 5 s."""
+    """One get-up episode at a time (Gymnasium API). Episodes end by termination or after 5 s
+    (100 control steps in v0, 101 in v1 and v2 as in the released code)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
     def __init__(
-        self, task_id: str | TaskSpec = "GetUp-Wolfgang-v0", render_mode: str | None = None, **kwargs
+        self, task_id: str | TaskSpec = "GetUp-Wolfgang-v1", render_mode: str | None = None, **kwargs
     ):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(
@@ -171,6 +189,7 @@ class GetUpEnv(gym.Env):
                 "or `getup-bench eval --video out.mp4` for a video"
             )
         self.spec_task, self.core = make_core(task_id, 1, **kwargs)
+        warn_if_deprecated(self.spec_task)
         self.task_id = self.spec_task.id
         self.observation_space = observation_space()
         self.action_space = action_space()
@@ -231,20 +250,26 @@ class GetUpVectorEnv(VectorEnv):
 
     def __init__(
         self,
-        task_id: str | TaskSpec = "GetUp-Wolfgang-v0",
+        task_id: str | TaskSpec = "GetUp-Wolfgang-v1",
         num_envs: int = 16,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
         **kwargs,
     ):
-        if max_episode_steps not in (None, sem.V0.max_steps):  # make_vec passes the registered 100
-            raise ValueError(f"episodes last {sem.V0.max_steps} steps in v0, got {max_episode_steps}")
         if render_mode is not None:
             raise ValueError(
                 f"the batched env does not render (render_mode={render_mode!r}): use "
                 "gymnasium.make(id, render_mode='rgb_array') or `getup-bench eval --video out.mp4`"
             )
         self.spec_task, self.core = make_core(task_id, num_envs, **kwargs)
+        steps = self.core.sem.max_steps
+        if max_episode_steps not in (None, steps):  # make_vec passes the registered length
+            self.core.close()
+            raise ValueError(
+                f"episodes of {self.spec_task.id} last {steps} steps ({self.core.sem.version}); the "
+                f"batched env cannot cut them at {max_episode_steps}: leave max_episode_steps out"
+            )
+        warn_if_deprecated(self.spec_task)
         self.task_id = self.spec_task.id
         self.num_envs = num_envs
         self.render_mode = None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 
 from getup_bench.tasks.spec import ProceduralSpec, TaskSpec
@@ -45,13 +46,30 @@ def _ordered(robots) -> tuple[str, ...]:
     return tuple(r for r in ROBOTS if r in set(robots))
 
 
+VERSIONS: tuple[str, ...] = ("v0", "v1", "v2")
+DEPRECATED: dict[str, str] = {"v0": "v1"}  # deprecated version -> its successor
+# Control steps per episode: v1 and v2 keep the released code's 101 (its clock passes 5.0 s only
+# after the 101st step); v0 cut them at 100.
+EPISODE_STEPS: dict[str, int] = {"v0": 100, "v1": 101, "v2": 101}
+VERSION_NOTES: dict[str, str] = {
+    "v0": "deprecated: observation timing differs from the released code",
+    "v1": "the paper's task, step for step the released environment",
+    "v2": "v1 with a morphology-fair reward",
+}
+
+
 def _build_registry() -> dict[str, TaskSpec]:
+    return {s.id: s for v in VERSIONS for s in _build_version(v)}
+
+
+def _build_version(v: str) -> list[TaskSpec]:
+    """Every task of version ``v`` (ids ``GetUp-...-v``); the v0 specs are unchanged (same hashes)."""
     specs: list[TaskSpec] = []
     for r in ROBOTS:
         t = ROBOT_TOKENS[r]
         specs.append(
             TaskSpec(
-                id=f"GetUp-{t}-v0",
+                id=f"GetUp-{t}-{v}",
                 family="specialist",
                 train_robots=(r,),
                 eval_robots=(r,),
@@ -62,7 +80,7 @@ def _build_registry() -> dict[str, TaskSpec]:
         t = ROBOT_TOKENS[r]
         specs.append(
             TaskSpec(
-                id=f"GetUp-LOO-{t}-v0",
+                id=f"GetUp-LOO-{t}-{v}",
                 family="loo",
                 train_robots=tuple(x for x in ROBOTS if x != r),
                 eval_robots=ROBOTS,
@@ -72,7 +90,7 @@ def _build_registry() -> dict[str, TaskSpec]:
         )
     specs.append(
         TaskSpec(
-            id="GetUp-All-v0",
+            id=f"GetUp-All-{v}",
             family="all",
             train_robots=ROBOTS,
             eval_robots=ROBOTS,
@@ -85,7 +103,7 @@ def _build_registry() -> dict[str, TaskSpec]:
             train = _ordered(train)
             specs.append(
                 TaskSpec(
-                    id=f"GetUp-Scale-{tt}-{key}-v0",
+                    id=f"GetUp-Scale-{tt}-{key}-{v}",
                     family="scale",
                     train_robots=train,
                     eval_robots=ROBOTS,
@@ -98,7 +116,7 @@ def _build_registry() -> dict[str, TaskSpec]:
             )
     specs.append(
         TaskSpec(
-            id="GetUp-Procedural-v0",
+            id=f"GetUp-Procedural-{v}",
             family="procedural",
             train_robots=(),
             eval_robots=ROBOTS,
@@ -107,7 +125,9 @@ def _build_registry() -> dict[str, TaskSpec]:
             description="Train on 64 sampled kid-size morphologies; evaluate zero-shot on all seven.",
         )
     )
-    return {s.id: s for s in specs}
+    if v != "v0":  # v0 specs keep their fields (and so their hashes)
+        specs = [dataclasses.replace(s, semantics=v) for s in specs]
+    return specs
 
 
 TASKS: dict[str, TaskSpec] = _build_registry()

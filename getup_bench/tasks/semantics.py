@@ -1,12 +1,15 @@
-"""Task semantics v0: observation, reward, termination and success, written once.
+"""Task semantics: observation, reward, termination and success, written once.
 
 Every function takes arrays of one namespace (numpy on CPU, torch on GPU) with a leading batch
-dimension and is pure. Constants follow the paper's released code (../shared/reference/uhg-spec.md
-§3–§9); deliberate differences are documented in docs/task-v0.md.
+dimension and is pure. :data:`V1` is the paper's task, equal step for step to the released
+environment (docs/task-v1.md); :data:`V0` is the first, deprecated version whose observation
+timing differs from it (docs/task-v0.md); :data:`V2` is v1 with a morphology-fair reward
+(docs/task-v2.md).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -15,10 +18,13 @@ import numpy as np
 from array_api_compat import array_namespace as _array_namespace
 
 from getup_bench.robots.robot import BLOCK_SLICES
+from getup_bench.tasks.registry import EPISODE_STEPS
 
 
 @dataclass(frozen=True)
-class SemanticsV0:
+class Semantics:
+    """The constants and timing choices of one task version (defaults: v0)."""
+
     version: str = "v0"
     timestep: float = 0.002
     substeps: int = 25  # control period 0.05 s
@@ -27,7 +33,13 @@ class SemanticsV0:
     max_steps: int = 100  # 5 s episodes
     qdot_lag_substeps: int = 14  # q̇ = (q_now - q 14 substeps earlier) / 0.030 (upstream)
     qdot_divisor: float = 0.030
-    delay_substeps: int = 24  # trunk rpy, gyro, head height are 48 ms old
+    delay_substeps: int = 24  # trunk rpy and head height are 48 ms old
+    # Observation timing (v1 follows the released code):
+    q_after_step: bool = False  # q from qpos after the last integration (v0: jointpos sensor, 2 ms earlier)
+    gyro_delayed: bool = True  # v0: gyro 48 ms old like the trunk angles; v1: the current reading
+    obs_previous_action: bool = False  # v1: obs holds the action before the one just applied
+    time_to_stand_lag: float = 0.0  # v1: upstream's clock reads one substep behind (s)
+    released_heights: bool = False  # v1: the seven robots' success heights from the released table
     time_ratio_range: tuple[float, float] = (0.98, 1.02)  # scales the per-step target clip
     up_target: float = 0.99990  # deg2rad(57.29) m, the same for every robot
     pitch_gate_height: float = 0.4
@@ -35,12 +47,70 @@ class SemanticsV0:
     terminate_gyro: float = 7.5  # rad/s about the trunk pitch axis
     success_band: float = 0.20  # |h - H| / H < 20 % at the last step
     below_feet_sentinel: float = -10.0
+    # Reward: "uhg" (the released code's, absolute metres) or "fair" (v2, relative to H)
+    reward: str = "uhg"
+    fair_height_weight: float = 2.0  # v2: weight of the relative-height term
+    fair_height_sigma: float = 0.2  # v2: its width, as a fraction of H
+    fair_gate: float = 0.5  # v2: the upright term needs h >= 0.5 H
 
     @property
     def taps(self) -> tuple[int, ...]:
-        """1-based substeps at which the backend records the sensor block (delayed, lagged, final)."""
+        """1-based substeps at which the backend records the sensor block (delayed, lagged, final).
+
+        A sensor block recorded at substep k reads the state after k - 1 integrations; with
+        ``q_after_step`` the lagged joint angles are those after ``substeps - lag`` integrations.
+        """
         s = self.substeps
-        return (s - self.delay_substeps, s - self.qdot_lag_substeps, s)
+        lagged = s - self.qdot_lag_substeps + (1 if self.q_after_step else 0)
+        return (s - self.delay_substeps, lagged, s)
+
+
+SemanticsV0 = Semantics  # the name of earlier releases
+
+V0 = Semantics()
+V1 = Semantics(
+    version="v1",
+    max_steps=EPISODE_STEPS["v1"],
+    q_after_step=True,
+    gyro_delayed=False,
+    obs_previous_action=True,
+    time_to_stand_lag=0.002,
+    released_heights=True,
+    up_target=math.radians(57.29),  # v0 rounded it to 0.99990 (2e-6 per step)
+)
+V2 = dataclasses.replace(V1, version="v2", reward="fair")
+VERSIONS: dict[str, Semantics] = {s.version: s for s in (V0, V1, V2)}
+LATEST = "v1"  # the paper's task; v0 is deprecated
+
+
+# The released code's nominal standing head heights (m) of the seven robots, which its success
+# band uses; the models' own heights differ by -1.9 % (nugus) to +1.7 % (bez2).
+RELEASED_HEAD_HEIGHTS: dict[str, float] = {
+    "bez1": 0.48083660868911876,
+    "op3_rot": 0.49199,
+    "bez2": 0.54,
+    "bez3": 0.62,
+    "sigmaban": 0.67,
+    "wolfgang": 0.7673033792122936,
+    "nugus": 0.8086855785416924,
+}
+
+
+def nominal_head_height(robot, sem: Semantics) -> float:
+    """The standing head height H of ``robot`` that success (and v2's reward) measures against:
+    the released table for the seven robots (built-in or official) where ``sem`` says so, else
+    the model's own (``Robot.nominal_head_height``)."""
+    name = robot.name.removeprefix("uhg:")
+    if sem.released_heights and robot.source in ("builtin", "uhg") and name in RELEASED_HEAD_HEIGHTS:
+        return RELEASED_HEAD_HEIGHTS[name]
+    return float(robot.nominal_head_height)
+
+
+def semantics_of(version: str) -> Semantics:
+    """The semantics of task version ``version`` ("v0", "v1", "v2")."""
+    if version not in VERSIONS:
+        raise ValueError(f"unknown task semantics {version!r}; choose one of {', '.join(VERSIONS)}")
+    return VERSIONS[version]
 
 
 def array_namespace(x):
@@ -48,7 +118,6 @@ def array_namespace(x):
     return _numpy_namespace if type(x) is np.ndarray else _array_namespace(x)
 
 
-V0 = SemanticsV0()
 OBS_DIM = 27
 ACT_DIM = 5
 
@@ -156,28 +225,37 @@ def observed_rpy_gyro(quat, gyro, imu_rotation):
     return trunk_rpy(mat_obs), gyro_obs
 
 
-def observation(final: Readings, delayed: Readings, q_lagged, ctrl, prev_action, imu_rotation, sem=V0):
-    """The 27-D observation (uhg-spec §4), float32."""
+def observation(q, q_lagged, ctrl, trunk_quat, gyro, h, prev_action, imu_rotation, sem=V0):
+    """The 27-D observation (docs/task-v1.md), float32.
+
+    ``q``, ``q_lagged``: pitch joint angles now and ``qdot_lag_substeps`` earlier; ``trunk_quat``,
+    ``gyro``, ``h``: the trunk orientation, gyro and head height the version observes (delayed or
+    current); ``prev_action``: the action shown in the last five entries.
+    """
     xp = array_namespace(ctrl)
-    rpy, gyro = observed_rpy_gyro(delayed.trunk_quat, delayed.gyro, imu_rotation)
-    qdot = (final.q - q_lagged) / sem.qdot_divisor
-    h = head_height(delayed.head_z, delayed.feet_z, sem)
-    obs = xp.concat(
-        [final.q, qdot, ctrl, rpy, gyro, h[:, None], prev_action],
-        axis=-1,
-    )
+    rpy, gyro = observed_rpy_gyro(trunk_quat, gyro, imu_rotation)
+    qdot = (q - q_lagged) / sem.qdot_divisor
+    obs = xp.concat([q, qdot, ctrl, rpy, gyro, h[:, None], prev_action], axis=-1)
     return xp.astype(obs, xp.float32)
 
 
-def reward(h, pitch, action, prev_action, self_contact, sem=V0):
-    """Upstream's five reward terms (uhg-spec §5), from the true (unoffset, undelayed) state.
+def reward(h, pitch, action, prev_action, self_contact, nominal_head_height=None, sem=V0):
+    """The reward of ``sem.reward`` from the true (unoffset, undelayed) state.
 
-    ``h``: head height (:func:`head_height`), ``pitch``: :func:`trunk_pitch`, ``self_contact``: the
-    contact block of the benchmark sensors.
+    ``"uhg"`` (v0, v1): the released code's five terms, the height ones in absolute metres;
+    ``"fair"`` (v2): the height term and the upright gate relative to the robot's nominal head
+    height ``nominal_head_height`` (docs/task-v2.md). ``h``: :func:`head_height`, ``pitch``:
+    :func:`trunk_pitch`, ``self_contact``: the contact block of the benchmark sensors.
     """
     xp = array_namespace(action)
-    up = xp.exp(-10.0 * (h - sem.up_target) ** 2)
-    upright = xp.where(h >= sem.pitch_gate_height, xp.exp(-10.0 * pitch**2), xp.zeros_like(h))
+    if sem.reward == "fair":
+        rel = h / nominal_head_height
+        up = sem.fair_height_weight * xp.exp(-0.5 * ((rel - 1.0) / sem.fair_height_sigma) ** 2)
+        gate = rel >= sem.fair_gate
+    else:
+        up = xp.exp(-10.0 * (h - sem.up_target) ** 2)
+        gate = h >= sem.pitch_gate_height
+    upright = xp.where(gate, xp.exp(-10.0 * pitch**2), xp.zeros_like(h))
     effort = 0.1 * xp.exp(-xp.linalg.vector_norm(action, axis=-1))
     smooth = 0.05 * xp.exp(-xp.linalg.vector_norm(action - prev_action, axis=-1))
     collision = 0.1 * xp.exp(-self_contact_force(self_contact))

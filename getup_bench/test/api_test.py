@@ -21,7 +21,11 @@ from gymnasium.vector import AutoresetMode
 
 from getup_bench.tasks import semantics as sem
 
-MAX_STEPS = sem.V0.max_steps
+
+def _semantics(env) -> sem.Semantics:
+    """The task semantics of a getup-bench env (its core's), v0's for any other env."""
+    core = getattr(getattr(env, "unwrapped", env), "core", None)
+    return getattr(core, "sem", sem.V0)
 EPISODE_END_KEYS = ("is_success", "time_to_stand", "unstable")
 
 # Checker warnings that are expected for this task family (unbounded observations, rad/s actions).
@@ -72,12 +76,12 @@ def _check_fresh(obs: np.ndarray, what: str) -> None:
     _expect(np.all(obs[..., -sem.ACT_DIM :] == 0), f"{what}: a fresh episode must observe previous action 0")
 
 
-def _check_end(success: Any, tts: Any, what: str) -> None:
+def _check_end(success: Any, tts: Any, what: str, max_steps: int) -> None:
     """``is_success`` is a bool; ``time_to_stand`` is in [0, 5] s when successful, NaN otherwise."""
     _expect(isinstance(success, bool | np.bool_), f"{what}: is_success must be a bool, got {type(success)}")
     tts = float(tts)
     if success:
-        horizon = MAX_STEPS * sem.V0.control_dt
+        horizon = max_steps * sem.V0.control_dt
         _expect(0.0 <= tts <= horizon, f"{what}: time_to_stand {tts} outside [0, {horizon}] on success")
     else:
         _expect(np.isnan(tts), f"{what}: time_to_stand must be NaN when not successful, got {tts}")
@@ -166,12 +170,13 @@ def _run_checkers(env: gym.Env, sb3: bool) -> None:
 def api_test(env: gym.Env, num_steps: int = 250, seed: int = 0, *, checkers: bool = True) -> None:
     """Check a single get-up env (raw or made with ``gymnasium.make``); raises :class:`APITestError`.
 
-    ``num_steps`` random-action steps (at least 101, to cross the 100-step horizon), a zero-action
+    ``num_steps`` random-action steps (more than the horizon: 100 steps in v0, 101 in v1), a zero-action
     episode, a NaN action, two seeded rollouts compared bit for bit, and with ``checkers`` Gymnasium's
     and SB3's ``check_env``. The env is left reset, not closed.
     """
     _expect(isinstance(env, gym.Env), f"api_test needs a gymnasium.Env, got {type(env).__name__}")
-    _expect(num_steps > MAX_STEPS, f"num_steps must exceed {MAX_STEPS} to reach a truncation")
+    max_steps = _semantics(env).max_steps  # the horizon: 100 steps (v0) or 101
+    _expect(num_steps > max_steps, f"num_steps must exceed {max_steps} to reach a truncation")
     _check_spaces(env.observation_space, env.action_space, "")
 
     # Random actions over several episodes: length, truncation and end-of-episode info.
@@ -182,13 +187,13 @@ def api_test(env: gym.Env, num_steps: int = 250, seed: int = 0, *, checkers: boo
         what = f"step {t}"
         _, _, term, trunc, info = _check_step(env.step(env.action_space.sample()), what)
         length += 1
-        _expect(length <= MAX_STEPS, f"{what}: episode longer than {MAX_STEPS} steps")
-        _expect(not (trunc and length != MAX_STEPS), f"{what}: truncated at step {length}, not {MAX_STEPS}")
-        _expect(term or trunc or length < MAX_STEPS, f"{what}: episode not over after {MAX_STEPS} steps")
+        _expect(length <= max_steps, f"{what}: episode longer than {max_steps} steps")
+        _expect(not (trunc and length != max_steps), f"{what}: truncated at step {length}, not {max_steps}")
+        _expect(term or trunc or length < max_steps, f"{what}: episode not over after {max_steps} steps")
         if term or trunc:
             missing = [k for k in EPISODE_END_KEYS if k not in info]
             _expect(not missing, f"{what}: episode-end info lacks {missing}")
-            _check_end(info["is_success"], info["time_to_stand"], what)
+            _check_end(info["is_success"], info["time_to_stand"], what, max_steps)
             ended += 1
             length = 0
             _check_reset(env.reset(), f"reset after step {t}")
@@ -197,15 +202,15 @@ def api_test(env: gym.Env, num_steps: int = 250, seed: int = 0, *, checkers: boo
             _expect(not stray, f"{what}: {stray} in info before the episode ended")
     _expect(ended > 0, "no episode ended within num_steps")
 
-    # Zero actions: the episode ends by step 100, by truncation exactly there unless terminated.
+    # Zero actions: the episode ends by the horizon, by truncation exactly there unless terminated.
     _check_reset(env.reset(seed=seed + 1), "reset(seed + 1)")
     zero = np.zeros(sem.ACT_DIM, np.float32)
-    for t in range(1, MAX_STEPS + 1):
+    for t in range(1, max_steps + 1):
         _, _, term, trunc, _ = _check_step(env.step(zero), f"zero-action step {t}")
         if term or trunc:
             break
-    _expect(term or trunc, f"zero-action episode not over after {MAX_STEPS} steps")
-    _expect(term or t == MAX_STEPS, f"zero-action episode truncated at step {t}, not {MAX_STEPS}")
+    _expect(term or trunc, f"zero-action episode not over after {max_steps} steps")
+    _expect(term or t == max_steps, f"zero-action episode truncated at step {t}, not {max_steps}")
     try:
         env.step(zero)
     except gym.error.ResetNeeded:
@@ -226,7 +231,7 @@ def api_test(env: gym.Env, num_steps: int = 250, seed: int = 0, *, checkers: boo
     _check_step(env.step(zero), "step after a refused NaN action")
 
     # Seeded determinism, bit for bit, across an episode boundary.
-    steps = MAX_STEPS + 5
+    steps = max_steps + 5
     first = _rollout(env, seed, steps)
     _expect(first == _rollout(env, seed, steps), "same seed, different trajectory")
     _expect(first[0] != _rollout(env, seed + 1, 0)[0], "reset(seed) ignores the seed: two seeds, one start")
@@ -258,7 +263,9 @@ def vector_api_test(venv: gym.vector.VectorEnv, num_steps: int = 250, seed: int 
     starts the next episode. The env is left reset, not closed.
     """
     _expect(isinstance(venv, gym.vector.VectorEnv), f"needs a gymnasium VectorEnv, got {type(venv).__name__}")
-    _expect(num_steps > MAX_STEPS, f"num_steps must exceed {MAX_STEPS} to reach a truncation")
+    semantics = _semantics(venv)
+    max_steps = semantics.max_steps  # the horizon: 100 steps (v0) or 101
+    _expect(num_steps > max_steps, f"num_steps must exceed {max_steps} to reach a truncation")
     n = venv.num_envs
     _expect(isinstance(n, int) and n >= 1, f"num_envs must be a positive int, got {n!r}")
     _check_spaces(venv.single_observation_space, venv.single_action_space, "single ")
@@ -280,9 +287,12 @@ def vector_api_test(venv: gym.vector.VectorEnv, num_steps: int = 250, seed: int 
     venv.action_space.seed(seed)
     lengths = np.zeros(n, np.int64)
     ended = 0
+    previous = np.zeros((n, sem.ACT_DIM), np.float32)  # each episode's action before this step's
     for t in range(num_steps):
         what = f"step {t}"
         action = venv.action_space.sample()
+        shown = previous if semantics.obs_previous_action else action  # v1 observes the one before
+        previous = action.copy()
         out = venv.step(action)
         _expect(isinstance(out, tuple) and len(out) == 5, f"{what}: step must return a 5-tuple")
         obs, rew, term, trunc, infos = out
@@ -295,9 +305,9 @@ def vector_api_test(venv: gym.vector.VectorEnv, num_steps: int = 250, seed: int 
         robots(infos, what)
         done = term | trunc
         lengths += 1
-        _expect((lengths <= MAX_STEPS).all(), f"{what}: an episode is longer than {MAX_STEPS} steps")
-        _expect((lengths[trunc] == MAX_STEPS).all(), f"{what}: truncation before step {MAX_STEPS}")
-        _expect(done[lengths == MAX_STEPS].all(), f"{what}: an episode is not over after {MAX_STEPS} steps")
+        _expect((lengths <= max_steps).all(), f"{what}: an episode is longer than {max_steps} steps")
+        _expect((lengths[trunc] == max_steps).all(), f"{what}: truncation before step {max_steps}")
+        _expect(done[lengths == max_steps].all(), f"{what}: an episode is not over after {max_steps} steps")
         if done.any():
             for key in ("final_obs", *EPISODE_END_KEYS):
                 _expect(key in infos, f"{what}: infos lacks {key!r} where an episode ended")
@@ -309,28 +319,29 @@ def vector_api_test(venv: gym.vector.VectorEnv, num_steps: int = 250, seed: int 
             _expect(np.isfinite(final[done]).all(), f"{what}: final_obs has NaN where an episode ended")
             stable = done & ~_np(infos["unstable"]).astype(bool)  # a blown-up slot's obs is zeros
             _expect(
-                np.allclose(final[stable, -sem.ACT_DIM :], action[stable], atol=1e-6),
-                f"{what}: final_obs must be the ended episode's last observation (ending with this step's action)",
+                np.allclose(final[stable, -sem.ACT_DIM :], shown[stable], atol=1e-6),
+                f"{what}: final_obs must be the ended episode's last observation (ending with its action)",
             )
+            previous[done] = 0.0
             _check_fresh(obs[done], f"{what} (autoreset, SAME_STEP)")
             for i in np.flatnonzero(done):
-                _check_end(_np(infos["is_success"])[i], _np(infos["time_to_stand"])[i], f"{what} env {i}")
+                _check_end(_np(infos["is_success"])[i], _np(infos["time_to_stand"])[i], f"{what} env {i}", max_steps)
             ended += int(done.sum())
             lengths[done] = 0
         else:
             _expect(not _np(infos.get("_final_obs", np.zeros(n, bool))).any(), f"{what}: stray final_obs")
     _expect(ended > 0, "no episode ended within num_steps")
 
-    # Zero actions from a fresh reset: every env ends by step 100.
+    # Zero actions from a fresh reset: every env ends by the horizon.
     venv.reset(seed=seed + 1)
     over = np.zeros(n, bool)
     zero = np.zeros((n, sem.ACT_DIM), np.float32)
-    for t in range(1, MAX_STEPS + 1):
+    for t in range(1, max_steps + 1):
         _, _, term, trunc, _ = venv.step(zero)
         term, trunc = _np(term), _np(trunc)
-        _expect(not trunc.any() or t == MAX_STEPS, f"zero actions: truncated at step {t}")
+        _expect(not trunc.any() or t == max_steps, f"zero actions: truncated at step {t}")
         over |= term | trunc
-    _expect(over.all(), f"zero actions: an episode is not over after {MAX_STEPS} steps")
+    _expect(over.all(), f"zero actions: an episode is not over after {max_steps} steps")
 
     # NaN in one env's action is refused with a clear ValueError.
     venv.reset(seed=seed)
@@ -343,7 +354,7 @@ def vector_api_test(venv: gym.vector.VectorEnv, num_steps: int = 250, seed: int 
     else:
         raise APITestError("a NaN action must raise ValueError")
 
-    steps = MAX_STEPS + 5
+    steps = max_steps + 5
     a, b = _vector_rollout(venv, seed, steps), _vector_rollout(venv, seed, steps)
     _expect(a == b, "same seed, different vector trajectory")
     _expect(
