@@ -345,3 +345,43 @@ def test_committed_leaderboards_are_current():
     assert have == fresh
     for name in ("result.schema.json", "leaderboard.schema.json"):
         assert (repo / "schema" / name).exists()
+
+
+def _released_result(path: Path, sha: str, assets: str = "uhg") -> Path:
+    spec = tasks.get_spec("GetUp-All-v1", assets=assets)
+    hp = {"policy_file": "crossq_live.onnx", "policy_sha256": sha, "action_scale": 6.2832}
+    res = R.new_result(spec, agent="onnx", hyperparameters=hp, backend="mujoco", device="cpu", git_commit=None)
+    per = {r: {"successes": 50, "episodes": 100, "time_to_stand_mean_s": 1.0} for r in spec.eval_robots}
+    R.add_seed(res, 0, per, env_steps=None, wall_time_s=1.0)
+    R.write_result(path, R.finalize(res))
+    return path
+
+
+def test_import_released_policy_row(board, tmp_path, capsys):
+    from getup_bench.leaderboard.paper import RELEASED_SUBMITTER
+    from getup_bench.robots.assets import load_manifest
+
+    sha = load_manifest()["files"]["crossq_live.onnx"]["sha256"]
+    before = snapshot(board)
+    for bad, expect in ((_released_result(tmp_path / "other.json", "0" * 64), "not an evaluation of the released"),
+                        (_released_result(tmp_path / "builtin.json", sha, "builtin"), "official models")):  # fmt: skip
+        argv = ["leaderboard", "import-released", "--result", str(bad), "--leaderboards", str(board)]
+        assert main(argv) == 2
+        assert expect in capsys.readouterr().err
+    assert snapshot(board) == before
+    good = _released_result(tmp_path / "good.json", sha)
+    for _ in range(2):  # importing again replaces the row
+        assert main(["leaderboard", "import-released", "--result", str(good), "--leaderboards", str(board)]) == 0
+    rows = [e for e in store.load_board(board, "all")["entries"] if e["submitter"]["name"] == RELEASED_SUBMITTER["name"]]
+    assert len(rows) == 1 and rows[0]["status"] == "reported" and rows[0]["task"]["id"] == "GetUp-All-v1"
+    assert rows[0]["reported"]["source"].startswith("uhg:crossq_live.onnx")
+
+
+def test_released_policy_file_needs_the_asset_set():
+    from getup_bench.agents.base import AgentError
+    from getup_bench.agents.baselines import OnnxPolicy
+
+    with pytest.raises(AgentError, match="not a file of the official asset set"):
+        OnnxPolicy.load("uhg:nope.onnx")
+    with pytest.raises(AgentError, match="getup-bench assets fetch uhg"):
+        OnnxPolicy.load("uhg:crossq_live.onnx")  # the tests' cache has no asset set installed

@@ -260,3 +260,17 @@ def test_builtin_names_dispatch_to_the_builtin_library():
     assert load("bez1") is builtin("bez1")
     with pytest.raises(ValueError, match="do not apply"):
         load("bez1", primitive_substitutes=True)
+
+
+def test_uhg_tasks_stand_in_for_bez2s_missing_torso_mesh(uhg_dir):
+    """Tasks on the official models open bez2 with its placeholder torso (and say so)."""
+    from getup_bench.robots.assets import fetch_uhg
+    from getup_bench.tasks import get_spec
+    from getup_bench.tasks.envs import task_robots
+
+    fetch_uhg(from_path=uhg_dir)  # into the tests' own cache
+    with pytest.warns(UserWarning, match="base_link.stl is not installed; a placeholder box stands in"):
+        (robot,) = task_robots(get_spec("GetUp-Bez2-v1", assets="uhg"), "eval")
+    assert robot.base_name == "bez2" and robot.metadata["primitive_substitutes"]
+    (other,) = task_robots(get_spec("GetUp-Wolfgang-v1", assets="uhg"), "eval")
+    assert other.name == "uhg:wolfgang" and other.base_name == "wolfgang"

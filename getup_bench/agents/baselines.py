@@ -111,6 +111,22 @@ def onnx_dims(value_info) -> list[int | str]:
     ]
 
 
+def released_file(name: str | os.PathLike) -> Path:
+    """The file ``uhg:FILE`` of the installed official asset set, or a clear error how to install it."""
+    from getup_bench.robots import assets
+
+    rel = str(name).removeprefix("uhg:")
+    path = assets.uhg_dir() / rel
+    if rel not in assets.load_manifest()["files"]:
+        raise AgentError(f"{name}: not a file of the official asset set (e.g. uhg:crossq_live.onnx)")
+    if not path.is_file():
+        raise AgentError(
+            f"{name}: not installed; `getup-bench assets fetch uhg` (or --from a checkout of the upstream "
+            "repository, whose root holds crossq_live.onnx) installs it"
+        )
+    return path
+
+
 class OnnxPolicy(Policy):
     """Runs an ONNX model with onnxruntime; outputs are multiplied by ``action_scale``."""
 
@@ -171,7 +187,9 @@ class OnnxPolicy(Policy):
 
     @classmethod
     def load(cls, path: str | os.PathLike, action_scale: float = 1.0) -> OnnxPolicy:
-        path = Path(path)
+        """Load an ONNX file; ``uhg:FILE`` names a file of the installed official asset set (the
+        released policy is ``uhg:crossq_live.onnx``, tanh outputs: ``action_scale=2*pi``)."""
+        path = released_file(path) if str(path).startswith("uhg:") else Path(path)
         if not path.is_file():
             raise AgentError(f"policy file not found: {path}")
         if path.stat().st_size > MAX_ONNX_BYTES:

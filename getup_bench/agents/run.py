@@ -572,8 +572,10 @@ def evaluate_file(
     video: Path | None = None,
     out: Path | None = None,
     log=print,
+    assets: str | None = None,
 ) -> dict:
-    """Evaluate an exported ONNX policy on ``task``; returns a validated one-seed result.
+    """Evaluate an exported ONNX policy on ``task`` (on asset set ``assets``, e.g. ``"uhg"``);
+    returns a validated one-seed result.
 
     With ``out``, the result is written there before any ``video`` is rendered (a failed render
     loses no evaluation).
@@ -582,7 +584,7 @@ def evaluate_file(
 
     from getup_bench.agents.baselines import OnnxPolicy
 
-    spec = get_spec(task)
+    spec = get_spec(task, assets=assets)
     policy = OnnxPolicy.load(policy_path, action_scale=action_scale)
     agent = get_agent("onnx")
     t0 = time.time()

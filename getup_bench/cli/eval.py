@@ -16,6 +16,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from getup_bench.cli.run import _summary_lines
     from getup_bench.results import ResultError
     from getup_bench.robots.render import RenderError
+    from getup_bench.robots.robot import RobotModelError
     from getup_bench.tasks.registry import UnknownTaskError
 
     try:
@@ -28,8 +29,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
             video=Path(args.video) if args.video else None,
             out=Path(args.out) if args.out else None,
             log=lambda msg: print(msg, file=sys.stderr),
+            assets=args.assets,
         )
-    except (AgentError, UnknownTaskError, ResultError) as exc:
+    except (AgentError, UnknownTaskError, ResultError, RobotModelError) as exc:
         raise CliError(str(exc)) from None
     except RenderError as exc:
         kept = (
@@ -50,8 +52,14 @@ def register(sub) -> None:
         help="evaluate an ONNX policy (obs [N,27] float32 -> actions [N,5]) on a task",
         description="Deterministic evaluation on the task's fixed evaluation banks (100 episodes per robot).",
     )
-    p.add_argument("--policy", required=True, help="ONNX file: input [N, 27] float32, output [N, 5] actions")
-    p.add_argument("--task", required=True, help="task id, e.g. GetUp-LOO-Wolfgang-v0")
+    p.add_argument(
+        "--policy",
+        required=True,
+        help="ONNX file: input [N, 27] float32, output [N, 5] actions; uhg:crossq_live.onnx is the "
+        "authors' released policy from the installed official assets (with --action-scale 6.2832)",
+    )
+    p.add_argument("--task", required=True, help="task id, e.g. GetUp-LOO-Wolfgang-v1")
+    p.add_argument("--assets", help="asset set: builtin (default) or uhg, the official models")
     p.add_argument(
         "--action-scale",
         type=float,

@@ -24,6 +24,15 @@ def run(args: argparse.Namespace) -> int:
             counts = import_paper(directory, args.paper)
             render_all(directory, out=args.out, source=args.source)
             print(", ".join(f"{f}: {n} reported" for f, n in counts.items()) + f" (in {directory})")
+        elif args.target == "import-released":
+            from getup_bench.leaderboard.paper import import_released
+            from getup_bench.leaderboard.render import render_all
+
+            if not args.result:
+                raise CliError("import-released needs --result RESULT.json (an eval of uhg:crossq_live.onnx)")
+            entry = import_released(directory, args.result)
+            render_all(directory, out=args.out, source=args.source)
+            print(f"{entry['task']['id']}: released-policy reference row {entry['entry_id']} (in {directory})")
         else:
             from getup_bench.leaderboard.tables import table
 
@@ -41,7 +50,7 @@ def register(sub) -> None:
         "and plots; `leaderboard import-paper` regenerates the paper's reported rows.",
     )
     p.add_argument("target", nargs="?", help="task id, family (specialist|loo|scale|all|procedural), "
-                   "or the action `render` / `import-paper`")  # fmt: skip
+                   "or the action `render` / `import-paper` / `import-released`")  # fmt: skip
     p.add_argument("--format", choices=["text", "markdown", "json"], default="text")
     p.add_argument("--leaderboards", help="leaderboard folder (default: the repository's leaderboards/)")
     p.add_argument(
@@ -50,4 +59,5 @@ def register(sub) -> None:
     p.add_argument("--source", choices=["reported", "submitted", "verified", "any"], default="reported",
                    help="render: which entries the plots show (best-ranked per task)")  # fmt: skip
     p.add_argument("--paper", help="import-paper: path of paper-results.json (default: ../shared/reference/)")
+    p.add_argument("--result", help="import-released: the eval result of uhg:crossq_live.onnx")
     p.set_defaults(func=run)

@@ -300,7 +300,7 @@ def bank_hash(spec, robot: str, split: str = "eval") -> str:
     """Hash of the installed ``split`` bank of ``robot`` for task ``spec`` (built if absent)."""
     from getup_bench.tasks.envs import task_banks, task_robots
 
-    robots = [r for r in task_robots(spec, split) if r.name == robot]
+    robots = [r for r in task_robots(spec, split) if r.base_name == robot]
     if not robots:
         raise BankError(f"{robot!r} is not a {split} robot of {spec.id}")
     return task_banks(spec, robots, split)[0].hash

@@ -56,9 +56,9 @@ def evaluate_policy(
     """
     spec = resolve_spec(task, assets)
     all_robots = task_robots(spec, "eval")
-    chosen = [r for r in all_robots if robots is None or r.name in robots]
+    chosen = [r for r in all_robots if robots is None or r.base_name in robots]
     if robots is not None and len(chosen) != len(set(robots)):
-        unknown = sorted(set(robots) - {r.name for r in all_robots})
+        unknown = sorted(set(robots) - {r.base_name for r in all_robots})
         raise ValueError(f"robots {unknown} are not evaluation robots of {spec.id}: {spec.eval_robots}")
     results: dict[str, dict] = {}
     for robot, bank in zip(chosen, task_banks(spec, chosen, "eval"), strict=True):
@@ -71,7 +71,7 @@ def evaluate_policy(
         finally:
             core.close()
         ok = ep["success"]
-        results[robot.name] = {
+        results[robot.base_name] = {
             "success_rate": float(ok.mean()),
             "successes": int(ok.sum()),
             "episodes": int(n),

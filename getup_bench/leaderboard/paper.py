@@ -47,6 +47,19 @@ PAPER_KEYS = ("mean", "std", "sem", "ci95_bca", "welch_t_vs_specialist", "welch_
               "welch_t_vs_wolfgang_specialist", "welch_p_vs_wolfgang_specialist")  # fmt: skip
 
 
+RELEASED_POLICY = "crossq_live.onnx"
+RELEASED_SUBMITTER = {
+    "name": "UHG authors' released policy (crossq_live.onnx)",
+    "url": "https://github.com/utra-robosoccer/unified-humanoid-getup",
+}
+RELEASED_NOTE = (
+    "The CrossQ policy the paper's authors released (trained on all seven robots in their environment), "
+    "evaluated by getup-bench on this task's held-out evaluation banks of the official models "
+    "(`getup-bench eval --policy uhg:crossq_live.onnx --action-scale 6.2832 --assets uhg`). "
+    "A reference row: its training is the authors', not a submission."
+)
+
+
 def default_paper_path() -> Path:
     return Path(__file__).resolve().parents[3] / "shared" / "reference" / "paper-results.json"
 
@@ -144,3 +157,36 @@ def import_paper(directory: str | os.PathLike, paper_path: str | os.PathLike | N
             store.save_board(directory, board)
             counts[family] = len(mine)
     return counts
+
+
+def import_released(directory: str | os.PathLike, result_path: str | os.PathLike) -> dict[str, Any]:
+    """Add the released policy's evaluation (a ``getup-bench eval`` result of ``uhg:crossq_live.onnx``)
+    as a ``reported`` reference row, replacing an earlier one of the same task; returns the entry."""
+    from getup_bench.robots.assets import load_manifest
+
+    try:
+        result = json.loads(Path(result_path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise store.LeaderboardError(f"{result_path}: not a readable result ({exc})") from None
+    want = load_manifest()["files"][RELEASED_POLICY]["sha256"]
+    got = result.get("agent", {}).get("hyperparameters", {}).get("policy_sha256")
+    if got != want:
+        raise store.LeaderboardError(
+            f"{result_path}: not an evaluation of the released {RELEASED_POLICY} (policy sha256 {got}, "
+            f"expected {want}); evaluate it with `getup-bench eval --policy uhg:{RELEASED_POLICY} ...`"
+        )
+    if result["task"].get("assets") != ASSETS:
+        raise store.LeaderboardError(f"{result_path}: evaluate the released policy on the official models (--assets uhg)")
+    result["reported"] = {"source": f"uhg:{RELEASED_POLICY} (sha256 {want[:16]})", "note": RELEASED_NOTE,
+                          "upstream_task": UPSTREAM}  # fmt: skip
+    validate_result(result)
+    entry = store.make_entry(result, status="reported", submitter=RELEASED_SUBMITTER, submitted=None)
+    with store.locked(directory):
+        board = store.load_board(directory, result["task"]["family"])
+        keep = [
+            e for e in board["entries"]
+            if not (e["submitter"]["name"] == RELEASED_SUBMITTER["name"] and e["task"]["id"] == result["task"]["id"])
+        ]  # fmt: skip
+        board["entries"] = [*keep, entry]
+        store.save_board(directory, board)
+    return entry

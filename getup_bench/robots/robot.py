@@ -196,6 +196,12 @@ class Robot:
         return cls(name, source, xml, model, qpos, height, metadata or {})
 
     @property
+    def base_name(self) -> str:
+        """The robot's name without its asset-set prefix (``uhg:wolfgang`` -> ``wolfgang``): the name
+        task specs and results use."""
+        return self.name.split(":", 1)[-1]
+
+    @property
     def nu(self) -> int:
         return self.model.nu
 

@@ -47,7 +47,17 @@ def _robot(name: str, assets: str) -> Robot:
 
     if assets == "builtin":
         return robots.builtin(name)
-    return robots.load(f"{assets}:{name}")
+    from getup_bench.robots.loader import MissingAssetError
+
+    try:
+        return robots.load(f"{assets}:{name}")
+    except MissingAssetError as exc:
+        if (assets, name) != ("uhg", "bez2") or "mesh file(s) missing" not in str(exc):
+            raise
+        # bez2's torso mesh is in Git LFS upstream and absent from its archive: a known box stands in
+        missing = ", ".join(line.strip(" -") for line in str(exc).splitlines()[1:] if line.startswith("  -"))
+        warnings.warn(f"uhg:bez2: {missing} is not installed; a placeholder box stands in", stacklevel=3)
+        return robots.load(f"{assets}:{name}", primitive_substitutes=True)
 
 
 @functools.lru_cache(maxsize=8)
