@@ -55,22 +55,24 @@ def _scaled_error(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return d / OBS_SCALE
 
 
-def _cores(robot, device: str, seed: int = 0):
+def _cores(robot, device: str, seed: int = 0, semantics: sem.Semantics = sem.V1):
     bank = generate_bank(robot, N_ENVS, seed)
-    cpu = GetUpCore(make_backend("mujoco", [robot], N_ENVS), [bank], NO_RANDOMIZATION, seed=0)
+    cpu = GetUpCore(make_backend("mujoco", [robot], N_ENVS), [bank], NO_RANDOMIZATION, seed=0, semantics=semantics)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         be = make_backend("warp", [robot], N_ENVS, device=device)
-    gpu = GetUpCore(be, [bank], NO_RANDOMIZATION, seed=0)
+    gpu = GetUpCore(be, [bank], NO_RANDOMIZATION, seed=0, semantics=semantics)
     return cpu, gpu
 
 
-def rollout_pair(robot, device: str = "cpu", gain_scale: float = 1.0, nsteps: int = N_STEPS) -> dict:
+def rollout_pair(
+    robot, device: str = "cpu", gain_scale: float = 1.0, nsteps: int = N_STEPS, semantics: sem.Semantics = sem.V1
+) -> dict:
     """Run both backends from the same bank states with the same actions; return the comparison.
 
     ``gain_scale`` != 1 scales the servo gains of the warp side only (a planted physics bug).
     """
-    cpu, gpu = _cores(robot, device)
+    cpu, gpu = _cores(robot, device, semantics=semantics)
     ids = np.arange(N_ENVS)
     o_cpu = cpu.reset(ids, robots=[0] * N_ENVS, bank_index=ids)
     o_gpu = gpu.reset(ids, robots=[0] * N_ENVS, bank_index=ids).cpu().numpy()
@@ -117,6 +119,11 @@ def assert_parity(out: dict, max_return_rel: float = TOL_RETURN) -> None:
 @pytest.mark.parametrize("name", BUILTIN_ROBOTS)  # every built-in robot, in the default (CI) run
 def test_builtin_parity_warp_cpu(name):
     assert_parity(rollout_pair(builtin(name)))
+
+
+@pytest.mark.parametrize("version", ["v0", "v2"])
+def test_builtin_parity_other_versions(version):
+    assert_parity(rollout_pair(builtin("sigmaban"), semantics=sem.semantics_of(version)))
 
 
 def test_official_wolfgang_parity(uhg_dir):

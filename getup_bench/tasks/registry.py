@@ -19,7 +19,7 @@ ROBOT_TOKENS: dict[str, str] = {
 }
 TOKEN_ROBOTS: dict[str, str] = {v: k for k, v in ROBOT_TOKENS.items()}
 
-# Morphology-scaling training sets (paper Table 4, inferred in ../shared/reference/paper-results.md).
+# Morphology-scaling training sets (the paper's Table 4: the robots of each scaling point).
 SCALING_SETS: dict[str, dict[str, tuple[str, ...]]] = {
     "wolfgang": {
         "k1": ("op3_rot",),
