@@ -182,11 +182,11 @@ def _write_if_changed(path: Path, data: bytes) -> Path:
 
 
 FAMILY_TITLES = {
-    "specialist": "Specialists (GetUp-<Robot>-v0)",
-    "loo": "Leave-one-out (GetUp-LOO-<Robot>-v0): ranked on the held-out (zero-shot) robot",
-    "scale": "Morphology scaling (GetUp-Scale-<Target>-k<N>-v0): ranked on the zero-shot target",
-    "all": "All seven robots (GetUp-All-v0)",
-    "procedural": "Procedural morphologies (GetUp-Procedural-v0): zero-shot on all seven",
+    "specialist": "Specialists (GetUp-<Robot>-vN)",
+    "loo": "Leave-one-out (GetUp-LOO-<Robot>-vN): ranked on the held-out (zero-shot) robot",
+    "scale": "Morphology scaling (GetUp-Scale-<Target>-k<N>-vN): ranked on the zero-shot target",
+    "all": "All seven robots (GetUp-All-vN)",
+    "procedural": "Procedural morphologies (GetUp-Procedural-vN): zero-shot on all seven",
 }
 
 
