@@ -106,3 +106,44 @@ def test_cpu_backend_step_does_not_depend_on_the_other_slots():
     rev = np.arange(8)[::-1]
     b_blocks, b_q = run(rev)
     assert np.array_equal(a_blocks[:, rev], b_blocks) and np.array_equal(a_q[rev], b_q)
+
+
+def test_eval_split_walks_the_bank_in_order_and_is_the_protocol():
+    """100 resets of gym.make(..., split="eval") visit each evaluation state once, in order, and
+    reproduce the evaluator's episodes for the same policy."""
+    import gymnasium as gym
+
+    from getup_bench.eval.evaluate import run_episodes
+    from getup_bench.tasks.envs import make_core
+
+    w = np.random.default_rng(0).normal(0, 0.3, (27, 5))
+    policy = lambda obs: np.tanh(np.asarray(obs, np.float64) @ w) * 2.0  # noqa: E731 - deterministic
+    env = gym.make("getup_bench:GetUp-Bez1-v1", split="eval")
+    u = env.unwrapped
+    bank = u.core.banks[0]
+    pitch = u.core.robots[0].pitch_actuators[0]
+    n = u.episodes_per_cycle
+    assert n == len(bank) == 100
+    returns, success = np.zeros(n), np.zeros(n, bool)
+    obs, _ = env.reset(seed=0)
+    for ep in range(n):
+        if ep:
+            obs, _ = env.reset()
+        assert np.allclose(obs[10:15], bank.ctrl[ep, pitch], atol=1e-6), f"episode {ep} is not state {ep}"
+        done = False
+        while not done:
+            obs, r, term, trunc, info = env.step(policy(obs[None])[0].astype(np.float32))
+            returns[ep] += r
+            done = term or trunc
+        success[ep] = info["is_success"]
+    env.close()
+    _, core = make_core("GetUp-Bez1-v1", n, split="eval", seed=0)
+    ref = run_episodes(core, policy, np.arange(n))
+    core.close()
+    assert np.array_equal(success, ref["success"])
+    # float32 observations either way; time ratios are drawn per episode by different streams
+    assert np.allclose(returns, ref["return"], rtol=0.05, atol=1.0)
+    with pytest.raises(ValueError, match=r"bank_index'\] must be an int in \[0, 100\)"):
+        gym.make("getup_bench:GetUp-Bez1-v1", split="eval").reset(options={"bank_index": 100})
+    with pytest.raises(ValueError, match="unknown reset options"):
+        gym.make("getup_bench:GetUp-Bez1-v1", split="eval").reset(options={"bank": 3})

@@ -201,25 +201,62 @@ class GetUpEnv(gym.Env):
         self.spec_task, self.core = make_core(task_id, 1, **kwargs)
         warn_if_deprecated(self.spec_task)
         self.task_id = self.spec_task.id
+        self.split = kwargs.get("split", "train")
         self.observation_space = observation_space()
         self.action_space = action_space()
         self.render_mode = render_mode
         self._started = False
+        # split="eval": resets walk every (robot, state) of the evaluation banks in order, so a loop
+        # of that many episodes from reset(seed=...) is the evaluation protocol.
+        self._bank_order = [(r, i) for r, b in enumerate(self.core.banks) for i in range(len(b))]
+        self._cursor = 0
+
+    RESET_OPTIONS = ("robot", "state", "bank_index")
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         if seed is not None:
             self.core.sampler.seed(seed)
+            self._cursor = 0
         options = options or {}
+        unknown = sorted(set(options) - set(self.RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset options {unknown}: the env takes {', '.join(self.RESET_OPTIONS)}")
         if "state" in options:
             r, qpos, ctrl = _explicit_state(self.core, options["state"], options.get("robot"))
             obs = self.core.reset([0], robots=[r], qpos=[qpos], ctrl=[ctrl])
+        elif "bank_index" in options:
+            r = self._robot_option(options.get("robot"))
+            obs = self.core.reset([0], robots=[r], bank_index=[self._bank_index(r, options["bank_index"])])
         elif options.get("robot") is not None:
             obs = self.core.reset([0], robots=[_robot_index(self.core, options["robot"])])
+        elif self.split == "eval":
+            r, i = self._bank_order[self._cursor % len(self._bank_order)]
+            self._cursor += 1
+            obs = self.core.reset([0], robots=[r], bank_index=[i])
         else:
             obs = self.core.reset([0])
         self._started = True
         return _to_np(obs)[0], {"robot": self._robot_name()}
+
+    @property
+    def episodes_per_cycle(self) -> int:
+        """Resets in one pass over every state of the split's banks (the protocol's episode count)."""
+        return len(self._bank_order)
+
+    def _robot_option(self, robot: str | None) -> int:
+        if robot is None:
+            if len(self.core.robots) > 1:
+                raise ValueError(f"options['robot'] is required with 'bank_index' on a multi-robot task: "
+                                 f"{list(self.core.robot_names)}")  # fmt: skip
+            return 0
+        return _robot_index(self.core, robot)
+
+    def _bank_index(self, r: int, index: Any) -> int:
+        n = len(self.core.banks[r])
+        if isinstance(index, bool) or not isinstance(index, int | np.integer) or not 0 <= int(index) < n:
+            raise ValueError(f"options['bank_index'] must be an int in [0, {n}) for {self.core.robot_names[r]}, got {index!r}")
+        return int(index)
 
     def _robot_name(self) -> str:
         return str(self.core.robot_names[int(_to_np(self.core.backend.env_robot)[0])])
