@@ -273,3 +273,21 @@ def test_unusable_gl_backend_is_a_clear_error(monkeypatch):
     with pytest.raises(render.RenderError, match="MUJOCO_GL=nonsense was requested") as info:
         render.select_backend()
     assert "egl" in str(info.value) and "osmesa" in str(info.value)
+
+
+def test_robots_show_takes_readme_tokens_and_image_type_from_the_extension(tmp_path, capsys):
+    from getup_bench.robots.render import RenderError, select_backend
+
+    try:
+        select_backend()
+    except RenderError as exc:
+        pytest.skip(f"no headless OpenGL here: {exc}")
+    from PIL import Image
+
+    for name, fmt in (("robot.jpg", "JPEG"), ("robot.webp", "WEBP"), ("robot.PNG", "PNG")):
+        out = tmp_path / name
+        assert main(["robots", "show", "OP3Rot", "--out", str(out), "--width", "64", "--height", "48"]) == 0
+        assert Image.open(out).format == fmt
+    assert "op3_rot" in capsys.readouterr().out
+    assert main(["robots", "show", "Wolfgang", "--out", str(tmp_path / "x.gif")]) == 2
+    assert "unknown image type" in capsys.readouterr().err and not (tmp_path / "x.gif").exists()

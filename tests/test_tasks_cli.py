@@ -255,3 +255,14 @@ def test_banks_import_bad_name(tmp_path, capsys, bez1_states):
     np.savez(tmp_path / "ok.npz", qpos=bez1_states[0], ctrl=bez1_states[1])
     rc, _, err = run(capsys, "banks", "import", str(tmp_path / "ok.npz"), "--robot", "bez1", "--name", "../x")
     assert rc == 2 and "bank name '../x'" in err
+
+
+def test_version_and_readme_family_names(capsys):
+    import getup_bench
+
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0 and capsys.readouterr().out.strip() == f"getup-bench {getup_bench.__version__}"
+    for alias, family in (("shared", "all"), ("Scaling", "scale"), ("leave-one-out", "loo")):
+        rc, out, _ = run(capsys, "tasks", "list", "--family", alias, "--json")
+        assert rc == 0 and {s["family"] for s in json.loads(out)} == {family}

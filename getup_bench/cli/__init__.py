@@ -31,6 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="getup-bench", description="Benchmark for humanoid fall recovery across morphologies."
     )
+    from getup_bench import __version__
+
+    parser.add_argument("--version", action="version", version=f"getup-bench {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in COMMAND_MODULES:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -21,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     show = sub.add_parser("show", help="describe a robot (built-in name, uhg:<robot> or MJCF path)")
     show.add_argument("name", help="built-in name, uhg:<robot>, or path to an MJCF file")
-    show.add_argument("--out", metavar="PNG", help="also render an offscreen image to this PNG file")
+    show.add_argument("--out", metavar="IMAGE", help="also render an offscreen image to this .png/.jpg/.webp file")
     show.add_argument("--pose", choices=("nominal", "lying"), default="nominal", help="pose to render")
     show.add_argument("--width", type=int, default=640)
     show.add_argument("--height", type=int, default=480)
@@ -60,9 +61,14 @@ def parse_name_map(text: str | None) -> dict[str, str] | None:
 
 
 def _load(name: str, name_map=None, primitive_substitutes: bool = False):
+    from getup_bench.robots import BUILTIN_ROBOTS
     from getup_bench.robots.loader import load
     from getup_bench.robots.robot import RobotModelError
 
+    key = name.lower().replace("-", "_")  # README tokens (Wolfgang, OP3Rot) name the built-ins too
+    token = {r.replace("_", ""): r for r in BUILTIN_ROBOTS}.get(key.replace("_", ""))
+    if token is not None and not Path(name).exists():
+        name = token
     try:
         return load(name, name_map=name_map, primitive_substitutes=primitive_substitutes)
     except (RobotModelError, ValueError) as exc:

@@ -21,6 +21,17 @@ from getup_bench.tasks.registry import (
 from getup_bench.tasks.spec import TaskSpec
 
 FAMILIES = ("specialist", "loo", "all", "scale", "procedural")
+FAMILY_ALIASES = {"shared": "all", "scaling": "scale", "leave-one-out": "loo", "specialists": "specialist"}
+
+
+def family_name(text: str) -> str:
+    """A family from its registry name or the README's words (shared, scaling, leave-one-out)."""
+    key = text.strip().lower()
+    key = FAMILY_ALIASES.get(key, key)
+    if key not in FAMILIES:
+        names = ", ".join((*FAMILIES, *FAMILY_ALIASES))
+        raise argparse.ArgumentTypeError(f"unknown task family {text!r}; choose one of {names}")
+    return key
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -29,7 +40,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sub.required = True
 
     lst = sub.add_parser("list", help="table of task ids with their train, eval and zero-shot robots")
-    lst.add_argument("--family", choices=FAMILIES, help="only this task family")
+    lst.add_argument("--family", type=family_name, help="only this task family: " + ", ".join(FAMILIES)
+                     + " (or shared, scaling, leave-one-out)")  # fmt: skip
     lst.add_argument(
         "--task-version", choices=VERSIONS, help="only this task version (v1: the paper's task; v0: deprecated)"
     )

@@ -124,18 +124,25 @@ def _with_offscreen(model: mujoco.MjModel, width: int, height: int) -> mujoco.Mj
     return bigger
 
 
+IMAGE_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".webp": "WEBP"}
+
+
 def render_png(
     robot: Robot, path: str | os.PathLike, qpos: np.ndarray | None = None, width: int = 640, height: int = 480
 ) -> Path:
-    """Render ``robot`` offscreen and write a PNG atomically; returns the path."""
+    """Render ``robot`` offscreen and write the image atomically, in the format its extension names
+    (.png, .jpg/.jpeg, .webp; anything else is a :class:`RenderError`); returns the path."""
     import io
 
     from PIL import Image
 
     from getup_bench._io import atomic_write_bytes
 
+    fmt = IMAGE_FORMATS.get(Path(path).suffix.lower())
+    if fmt is None:
+        raise RenderError(f"{path}: unknown image type; end the file name in {', '.join(IMAGE_FORMATS)}")
     buf = io.BytesIO()
-    Image.fromarray(render_array(robot, qpos, width, height)).save(buf, format="PNG")
+    Image.fromarray(render_array(robot, qpos, width, height)).save(buf, format=fmt)
     return atomic_write_bytes(path, buf.getvalue())
 
 
