@@ -186,6 +186,10 @@ def test_compare_notes_what_differs_besides_the_method():
     assert "different tasks: A GetUp-LOO-Wolfgang-v0, B GetUp-All-v0" in "\n".join(
         compare_results(a, other).notes
     )
+    v2 = copy.deepcopy(a)  # the v2-vs-v1 ablation: compared, and said to be across versions
+    v2["task"].update(id="GetUp-LOO-Wolfgang-v2", semantics="v2")
+    notes = "\n".join(compare_results(a, v2).notes)
+    assert "different task versions: A v0, B v2" in notes and "never rank the two together" in notes
 
 
 def test_load_rejects_truncated_and_oversized(tmp_path):

@@ -84,10 +84,16 @@ def _provenance_notes(a: dict[str, Any], b: dict[str, Any], robots: list[str]) -
             f"same task id, different task definitions: spec hash A {ta['spec_hash']}, "
             f"B {tb['spec_hash']} (another getup-bench version or a modified spec)"
         )
-    if (ta["semantics"], ta["assets"]) != (tb["semantics"], tb["assets"]):
+    if ta["semantics"] != tb["semantics"]:
         notes.append(
-            f"different environment semantics/assets: A {ta['semantics']}/{ta['assets']}, "
-            f"B {tb['semantics']}/{tb['assets']}; the difference mixes method and environment"
+            f"different task versions: A {ta['semantics']}, B {tb['semantics']}; the difference measures "
+            "the task change together with the method (intended for an ablation of the task), and the "
+            "leaderboards never rank the two together"
+        )
+    if ta["assets"] != tb["assets"]:
+        notes.append(
+            f"different robot models: A {ta['assets']}, B {tb['assets']}; the difference mixes method "
+            "and models"
         )
     for name, res in (("A", a), ("B", b)):
         if "reported" in res:
