@@ -248,6 +248,21 @@ def test_sb3_resumes_from_checkpoint(tiny_presets, tmp_path, monkeypatch):
     assert policy.model.replay_buffer.size() >= 80  # the checkpointed transitions came back
 
 
+def test_resume_unpickles_only_what_the_run_wrote(tiny_presets, tmp_path):
+    """Checkpoints are pickles: a changed or unrecorded one is refused before it is loaded."""
+    agent = get_agent("crossq")
+    kw = dict(preset="tiny", progress=False, train_bank_size=32)
+    agent.train(SPEC, 120, 0, tmp_path, **kw)
+    buffer = tmp_path / "checkpoint_buffer.pkl"
+    assert (tmp_path / "checkpoint.zip.sha256").exists() and (tmp_path / "checkpoint_buffer.pkl.sha256").exists()
+    buffer.write_bytes(buffer.read_bytes() + b"crafted")
+    with pytest.raises(AgentError, match="differ from those this run wrote; not loaded"):
+        agent.train(SPEC, 200, 0, tmp_path, **kw)
+    (tmp_path / "checkpoint.zip.sha256").unlink()
+    with pytest.raises(AgentError, match=r"no checksum record \(checkpoint.zip.sha256\)"):
+        agent.train(SPEC, 200, 0, tmp_path, **kw)
+
+
 # --- baselines -----------------------------------------------------------------------------------
 def test_zero_and_random_baselines(tmp_path):
     assert not ZeroPolicy()(OBS).any()

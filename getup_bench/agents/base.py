@@ -27,7 +27,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from getup_bench._io import atomic_write_bytes
+from getup_bench._io import atomic_write_bytes, atomic_write_text
 from getup_bench.tasks import semantics as sem
 from getup_bench.tasks.spec import TaskSpec
 
@@ -261,11 +261,38 @@ class _KeepOpen(io.BytesIO):
         pass
 
 
+DIGEST_SUFFIX = ".sha256"
+
+
 def save_atomically(path: str | os.PathLike, write: Callable[[io.BufferedIOBase], Any]) -> Path:
-    """Run ``write(file)`` into memory, then write the bytes to ``path`` atomically."""
+    """Run ``write(file)`` into memory, then write the bytes to ``path`` atomically, and their
+    sha256 beside it (``<name>.sha256``), which :func:`trusted` checks before the file is loaded."""
     buf = _KeepOpen()
     write(buf)
-    return atomic_write_bytes(path, buf.getvalue())
+    data = buf.getvalue()
+    out = atomic_write_bytes(path, data)
+    atomic_write_text(_digest_path(out), hashlib.sha256(data).hexdigest() + "\n")
+    return out
+
+
+def _digest_path(path: Path) -> Path:
+    return path.with_name(path.name + DIGEST_SUFFIX)
+
+
+def trusted(path: str | os.PathLike) -> Path:
+    """``path`` if getup-bench wrote it: its bytes match the sha256 recorded when it was saved.
+
+    SB3 zips, replay buffers and torch checkpoints hold pickles, and unpickling runs code; a file
+    this package did not write (or one changed since) is refused with :class:`AgentError`."""
+    path = Path(path)
+    record = _digest_path(path)
+    fix = "delete it (and its run's seed folder) to train that seed anew, or use a run folder of your own"
+    if not record.is_file():
+        raise AgentError(f"{path}: no checksum record ({record.name}); not loaded, as it could run code: {fix}")
+    want = record.read_text().strip()
+    if hashlib.sha256(path.read_bytes()).hexdigest() != want:
+        raise AgentError(f"{path}: its bytes differ from those this run wrote; not loaded, as it could run code: {fix}")
+    return path
 
 
 def export_torch_onnx(module: Any, path: str | os.PathLike) -> Path:

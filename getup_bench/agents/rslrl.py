@@ -39,6 +39,7 @@ from getup_bench.agents.base import (
     ProgressBar,
     export_torch_onnx,
     save_atomically,
+    trusted,
 )
 from getup_bench.tasks.core import GetUpCore
 from getup_bench.tasks.envs import make_core
@@ -246,7 +247,7 @@ class PPOPolicy(Policy):
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> PPOPolicy:
-        data = torch.load(path, map_location="cpu", weights_only=True)
+        data = torch.load(trusted(path), map_location="cpu", weights_only=True)
         actor = _build_actor(data["actor_cfg"])
         actor.load_state_dict(data["actor_state_dict"])
         return cls(actor, data["actor_cfg"], data.get("env_steps"))
@@ -391,7 +392,7 @@ class PPOAgent(Agent):
                 last.weight.mul_(p.actor_output_scale)
                 last.bias.zero_()
         if ckpt is not None:
-            infos = runner.load(str(ckpt), map_location=str(env.device)) or {}
+            infos = runner.load(str(trusted(ckpt)), map_location=str(env.device)) or {}
             done = int(infos.get("completed_iterations", runner.current_learning_iteration + 1))
             runner.current_learning_iteration = done
         bar = ProgressBar(iterations * per_iter, f"ppo seed {seed}", progress, initial=done * per_iter)

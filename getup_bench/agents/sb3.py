@@ -35,7 +35,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
-from getup_bench.agents.base import Agent, Policy, ProgressBar, export_torch_onnx, save_atomically
+from getup_bench.agents.base import Agent, Policy, ProgressBar, export_torch_onnx, save_atomically, trusted
 from getup_bench.tasks.core import _to_np
 from getup_bench.tasks.envs import GetUpVectorEnv
 from getup_bench.tasks.spec import TaskSpec
@@ -205,7 +205,7 @@ class SB3Policy(Policy):
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> SB3Policy:
-        return cls(cls.algo.load(path, device="cpu"))
+        return cls(cls.algo.load(trusted(path), device="cpu"))
 
     def export_onnx(self, path: str | os.PathLike) -> Path:
         return export_torch_onnx(self.net, path)
@@ -297,9 +297,9 @@ class SB3Agent(Agent):
         torch_device = device or "cpu"
         ckpt = out / CHECKPOINT
         if resume and ckpt.exists():
-            model = self.algo.load(ckpt, env=venv, device=torch_device, tensorboard_log=str(out / "tb"))
+            model = self.algo.load(trusted(ckpt), env=venv, device=torch_device, tensorboard_log=str(out / "tb"))
             if (out / CHECKPOINT_BUFFER).exists():
-                model.load_replay_buffer(out / CHECKPOINT_BUFFER)
+                model.load_replay_buffer(trusted(out / CHECKPOINT_BUFFER))
             resumed = True
         else:
             model = self.algo(
