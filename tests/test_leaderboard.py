@@ -15,7 +15,7 @@ from getup_bench import tasks
 from getup_bench.cli import main
 from getup_bench.leaderboard import store
 from getup_bench.leaderboard.onnx_policy import PolicyError, check_onnx
-from getup_bench.leaderboard.paper import import_paper, paper_results
+from getup_bench.leaderboard.paper import RELEASED_SUBMITTER, SUBMITTER, import_paper, paper_results
 from getup_bench.leaderboard.submit import SubmissionError, submit
 from getup_bench.results import wiring
 
@@ -341,8 +341,11 @@ def test_committed_leaderboards_are_current():
         pytest.skip("no committed leaderboards or paper results")
     boards = store.load_all(repo)
     fresh = {store.entry_id(r) for r in paper_results(json.loads(PAPER.read_text()))}
-    have = {e["entry_id"] for b in boards.values() for e in b["entries"] if e["status"] == "reported"}
+    reported = [e for b in boards.values() for e in b["entries"] if e["status"] == "reported"]
+    have = {e["entry_id"] for e in reported if e["submitter"]["name"] == SUBMITTER["name"]}
     assert have == fresh
+    released = [e for e in reported if e["submitter"]["name"] == RELEASED_SUBMITTER["name"]]
+    assert [e["task"]["id"] for e in released] == ["GetUp-All-v1"]  # the released policy's reference row
     for name in ("result.schema.json", "leaderboard.schema.json"):
         assert (repo / "schema" / name).exists()
 
@@ -385,3 +388,14 @@ def test_released_policy_file_needs_the_asset_set():
         OnnxPolicy.load("uhg:nope.onnx")
     with pytest.raises(AgentError, match="getup-bench assets fetch uhg"):
         OnnxPolicy.load("uhg:crossq_live.onnx")  # the tests' cache has no asset set installed
+
+
+def test_submitter_names_are_one_printable_line(board, tmp_path, capsys):
+    res = make_result(tmp_path / "r.json")
+    for name in ("lab\nrow", "lab \x1b[31mred", "tab\there"):
+        _refused(board, [str(res), "--name", name], capsys, "--name must be one line of printable text")
+    obj = store.load_board(board, "loo")
+    obj["entries"][0]["submitter"]["name"] = "evil\nname"  # a hand-edited board fails to load
+    store.board_path(board, "loo").write_text(json.dumps(obj))
+    with pytest.raises(store.LeaderboardError):
+        store.load_board(board, "loo")

@@ -138,6 +138,8 @@ def submit(
         raise SubmissionError(f"--url must be an http(s) URL, got {url!r}")
     if not name.strip() or len(name) > 200:
         raise SubmissionError("--name must be 1-200 characters")
+    if not name.isprintable():  # newlines, ESC sequences and other control characters
+        raise SubmissionError(f"--name must be one line of printable text, got {name!r}")
     result, onnx_data, seed = prepare(
         result_path, policy_path=policy_path, policy_seed=policy_seed,
         max_result_bytes=max_result_bytes, max_onnx_bytes=max_onnx_bytes,
