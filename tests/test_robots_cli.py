@@ -48,7 +48,8 @@ def test_fetch_from_local_copy_round_trip(cache, uhg_dir, capsys):
     installed.pop(assets.INSTALL_RECORD)
     assert installed == record["files"]
     assert all(manifest[rel]["sha256"] == sha for rel, sha in installed.items())
-    assert set(manifest) - set(installed) == {"meshes/bez2/base_link.stl"}
+    # optional: bez2's torso mesh (Git LFS upstream) and the released policy (repository root)
+    assert set(manifest) - set(installed) == {"meshes/bez2/base_link.stl", "crossq_live.onnx"}
     assert assets.installed_robots() == list(assets.UHG_ROBOTS)
     assert [p.name for p in (cache / "assets").iterdir()] == ["uhg"]  # no staging left behind
     # Installed robots load by name from the cache.

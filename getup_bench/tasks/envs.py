@@ -206,8 +206,8 @@ class GetUpEnv(gym.Env):
         self.action_space = action_space()
         self.render_mode = render_mode
         self._started = False
-        # split="eval": resets walk every (robot, state) of the evaluation banks in order, so a loop
-        # of that many episodes from reset(seed=...) is the evaluation protocol.
+        # split="eval": resets walk every (robot, state) of the evaluation banks in order, from
+        # position seed mod N after reset(seed=...), so N episodes from there are the protocol.
         self._bank_order = [(r, i) for r, b in enumerate(self.core.banks) for i in range(len(b))]
         self._cursor = 0
 
@@ -217,7 +217,7 @@ class GetUpEnv(gym.Env):
         super().reset(seed=seed)
         if seed is not None:
             self.core.sampler.seed(seed)
-            self._cursor = 0
+            self._cursor = seed % len(self._bank_order)  # any seed still visits each state once
         options = options or {}
         unknown = sorted(set(options) - set(self.RESET_OPTIONS))
         if unknown:
