@@ -17,6 +17,7 @@ from getup_bench.tasks.registry import (
     VERSIONS,
     UnknownTaskError,
     get_spec,
+    task_ids,
 )
 from getup_bench.tasks.spec import TaskSpec
 
@@ -90,9 +91,7 @@ def _spec(task_id: str, assets: str | None = None) -> TaskSpec:
 
 
 def cmd_list(args: argparse.Namespace) -> int:
-    specs = [
-        s for s in TASKS.values() if args.family in (None, s.family) and args.task_version in (None, s.semantics)
-    ]
+    specs = [TASKS[i] for i in task_ids(args.family, args.task_version)]
     if args.json:
         print(json.dumps([{**s.to_dict(), "hash": s.hash} for s in specs], indent=2))
         return 0

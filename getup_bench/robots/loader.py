@@ -62,7 +62,13 @@ FETCH_HINT = (
 
 
 class MissingAssetError(RobotModelError, FileNotFoundError):
-    """A model file or one of its meshes is missing; the message names the files and the fix."""
+    """A model file or one of its meshes is missing; the message names the files and the fix.
+
+    ``missing_meshes``: the missing mesh files (empty when the model file itself is missing)."""
+
+    def __init__(self, message: str, missing_meshes: tuple[Path, ...] = ()):
+        super().__init__(message)
+        self.missing_meshes = tuple(missing_meshes)
 
 
 @dataclass(frozen=True)
@@ -188,7 +194,8 @@ def load_mjcf(
     if missing and not primitive_substitutes:
         lines = "\n  - ".join(str(p) for p in missing.values())
         raise MissingAssetError(
-            f"{path.name}: {len(missing)} mesh file(s) missing:\n  - {lines}\nFix: {FETCH_HINT}."
+            f"{path.name}: {len(missing)} mesh file(s) missing:\n  - {lines}\nFix: {FETCH_HINT}.",
+            missing_meshes=tuple(missing.values()),
         )
     if missing:
         subs = substitute_missing_meshes(spec, missing, placeholder_boxes or {})

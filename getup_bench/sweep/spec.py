@@ -129,21 +129,16 @@ def check_task_version(version: Any, where: str = "task_version") -> str:
     return version
 
 
-def family_tasks(family: str, version: str = DEFAULT_TASK_VERSION) -> list[str]:
-    """The registry's task ids of ``family`` at task ``version``."""
-    from getup_bench.tasks import task_ids
-
-    return [t for t in task_ids(family) if t.endswith(f"-{version}")]
-
-
 def protocol_tasks(name: str, version: str = DEFAULT_TASK_VERSION) -> list[str]:
     """The task ids of a paper protocol at task ``version``, from the registry."""
     if name not in PROTOCOLS:
         raise SweepConfigError(
             f"unknown protocol {name!r}; known: {', '.join(PROTOCOLS)} or a sweep .toml file"
         )
+    from getup_bench.tasks import task_ids
+
     check_task_version(version)
-    return [t for fam in PROTOCOLS[name] for t in family_tasks(fam, version)]
+    return [t for fam in PROTOCOLS[name] for t in task_ids(fam, version)]
 
 
 def check_task(task: str, where: str = "task") -> str:
@@ -250,6 +245,8 @@ def _names(table: Mapping[str, Any], plural: str, defaults: Mapping[str, Any], w
 
 def _tasks(raw: Any, where: str, version: str = DEFAULT_TASK_VERSION) -> list[str]:
     """Task ids; a protocol name (``paper-loo``) or ``family:NAME`` expands to its ``version`` tasks."""
+    from getup_bench.tasks import task_ids
+
     if not isinstance(raw, list) or not raw:
         raise SweepConfigError(f'{where}.tasks: a non-empty list, e.g. ["GetUp-Bez1-v0", "paper-loo"]')
     out: list[str] = []
@@ -258,7 +255,7 @@ def _tasks(raw: Any, where: str, version: str = DEFAULT_TASK_VERSION) -> list[st
             out += protocol_tasks(t, version)
         elif isinstance(t, str) and t.startswith("family:"):
             fam = t.split(":", 1)[1]
-            ids = family_tasks(fam, version)
+            ids = task_ids(fam, version)
             if not ids:
                 raise SweepConfigError(f"{where}.tasks[{i}]: no task family {fam!r}")
             out += ids

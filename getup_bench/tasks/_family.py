@@ -53,7 +53,7 @@ class Family:
 
     @property
     def task_ids(self) -> list[str]:
-        return [i for i in task_ids(self.family) if i.endswith(f"-{self.version}")]
+        return task_ids(self.family, self.version)
 
     def task_id(self, *args: Any, **selector: Any) -> str:
         return f"{self.select(*args, **selector)}-{self.version}"

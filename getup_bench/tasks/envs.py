@@ -22,7 +22,7 @@ from getup_bench.eval.banks import Bank, load_or_build
 from getup_bench.robots.robot import Robot
 from getup_bench.tasks import semantics as sem
 from getup_bench.tasks.core import GetUpCore, _to_np
-from getup_bench.tasks.registry import get_spec
+from getup_bench.tasks.registry import DEPRECATED, get_spec
 from getup_bench.tasks.spec import NO_RANDOMIZATION, DomainRandomization, TaskSpec
 
 
@@ -52,10 +52,10 @@ def _robot(name: str, assets: str) -> Robot:
     try:
         return robots.load(f"{assets}:{name}")
     except MissingAssetError as exc:
-        if (assets, name) != ("uhg", "bez2") or "mesh file(s) missing" not in str(exc):
+        if (assets, name) != ("uhg", "bez2") or not exc.missing_meshes:
             raise
         # bez2's torso mesh is in Git LFS upstream and absent from its archive: a known box stands in
-        missing = ", ".join(line.strip(" -") for line in str(exc).splitlines()[1:] if line.startswith("  -"))
+        missing = ", ".join(str(p) for p in exc.missing_meshes)
         warnings.warn(f"uhg:bez2: {missing} is not installed; a placeholder box stands in", stacklevel=3)
         return robots.load(f"{assets}:{name}", primitive_substitutes=True)
 
@@ -138,8 +138,6 @@ def make_core(
 
 def warn_if_deprecated(spec: TaskSpec, stacklevel: int = 3) -> None:
     """A FutureWarning naming the successor when ``spec`` uses a deprecated task version."""
-    from getup_bench.tasks.registry import DEPRECATED
-
     new = DEPRECATED.get(spec.semantics)
     if new is not None:
         successor = spec.id.removesuffix(f"-{spec.semantics}") + f"-{new}"

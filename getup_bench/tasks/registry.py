@@ -138,8 +138,11 @@ class UnknownTaskError(KeyError):
         return str(self.args[0])
 
 
-def task_ids(family: str | None = None) -> list[str]:
-    return [i for i, s in TASKS.items() if family is None or s.family == family]
+def task_ids(family: str | None = None, version: str | None = None) -> list[str]:
+    """Registered ids, optionally of one ``family`` and/or task ``version`` ("v0", "v1", "v2")."""
+    return [
+        i for i, s in TASKS.items() if family in (None, s.family) and version in (None, s.semantics)
+    ]
 
 
 def get_spec(task_id: str, assets: str | None = None) -> TaskSpec:

@@ -80,7 +80,6 @@ V1 = Semantics(
 )
 V2 = dataclasses.replace(V1, version="v2", reward="fair")
 VERSIONS: dict[str, Semantics] = {s.version: s for s in (V0, V1, V2)}
-LATEST = "v1"  # the paper's task; v0 is deprecated
 
 
 # The released code's nominal standing head heights (m) of the seven robots, which its success
@@ -100,7 +99,7 @@ def nominal_head_height(robot, sem: Semantics) -> float:
     """The standing head height H of ``robot`` that success (and v2's reward) measures against:
     the released table for the seven robots (built-in or official) where ``sem`` says so, else
     the model's own (``Robot.nominal_head_height``)."""
-    name = robot.name.removeprefix("uhg:")
+    name = robot.base_name
     if sem.released_heights and robot.source in ("builtin", "uhg") and name in RELEASED_HEAD_HEIGHTS:
         return RELEASED_HEAD_HEIGHTS[name]
     return float(robot.nominal_head_height)
