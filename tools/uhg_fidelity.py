@@ -32,7 +32,28 @@ from getup_bench.tasks.envs import task_banks
 from getup_bench.tasks.registry import ROBOT_TOKENS, ROBOTS, get_spec
 from getup_bench.tasks.spec import NO_RANDOMIZATION
 
-DRIVER = Path(__file__).resolve().parents[1] / "tests" / "uhg_driver.py"
+TESTS = Path(__file__).resolve().parents[1] / "tests"
+DRIVER = TESTS / "uhg_driver.py"
+
+
+def step_deviations(robot, rec: dict) -> dict:
+    """Per-step |v1 - released| of q, q̇ and gyro, v1 re-synchronized to every recorded step (the
+    replay of tests/test_uhg_parity.py): 99th percentile over all steps and the largest 95th
+    percentile of any 4 consecutive episodes (the bounds that test states)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("uhg_parity", TESTS / "test_uhg_parity.py")
+    parity = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(parity)
+    _, res = parity.replay_steps(robot, rec)
+    err = np.abs(res.obs - rec["obs"])
+    groups = {"q": slice(0, 5), "qdot": slice(5, 10), "gyro": slice(18, 21)}
+    blocks = rec["episode"] // 4
+    out = {}
+    for name, cols in groups.items():
+        out[f"{name}_p99"] = float(np.quantile(err[:, cols], 0.99))
+        out[f"{name}_block4_p95_max"] = max(float(np.quantile(err[blocks == b][:, cols], 0.95)) for b in np.unique(blocks))
+    return out
 
 
 def released_episodes(args, robot: str, out: Path) -> dict:
@@ -81,9 +102,10 @@ def main() -> None:
                 "v0_builtin_eval_bank": builtin_v0["success_rate"],
                 "v1_builtin_eval_bank": builtin["success_rate"],
                 "episodes": int(len(last)),
+                "step_deviation": step_deviations(robot, rec),
             }
-            print(name, {k: round(v, 2) for k, v in rows[name].items()}, flush=True)
-    cols = list(next(iter(rows.values())))[:-1]
+            print(name, rows[name], flush=True)
+    cols = [k for k in next(iter(rows.values())) if k not in ("episodes", "step_deviation")]
     print("| robot | " + " | ".join(cols) + " |")
     print("|---|" + "---:|" * len(cols))
     for name, row in rows.items():
