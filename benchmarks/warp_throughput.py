@@ -315,7 +315,7 @@ def main(argv=None) -> int:
     import warp as wp
 
     from getup_bench.backends.warp import buffer_sizes, resolve_device
-    from getup_bench.eval.banks import generate_bank
+    from getup_bench.tasks.banks import generate_bank
 
     warnings.simplefilter("ignore")
     device = resolve_device(args.device)

@@ -7,10 +7,10 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from getup_bench import robots as robot_lib
-from getup_bench.eval.banks import generate_bank, load_or_build
 from getup_bench.eval.evaluate import evaluate_policy
 from getup_bench.robots.robot import PITCH_DOFS
 from getup_bench.tasks import semantics as sem
+from getup_bench.tasks.banks import generate_bank, load_or_build
 from getup_bench.tasks.envs import GetUpEnv, GetUpVectorEnv, make_core
 
 TINY = {"train_bank_size": 32}
@@ -153,7 +153,7 @@ def test_banks_rebuild_bit_identically_and_splits_are_disjoint():
     assert not (a.qpos[:, None, :] == other.qpos[None, :, :]).all(axis=-1).any()
     cached = load_or_build(robot, "eval", 11, 24)
     assert cached.hash == a.hash
-    from getup_bench.eval import banks
+    from getup_bench.tasks import banks
 
     assert f"-g{banks.generator_fingerprint()}-" in banks.bank_path(robot, "eval", 11, 24).name
     again = load_or_build(robot, "eval", 11, 24)  # read back from the cache
@@ -163,7 +163,7 @@ def test_banks_rebuild_bit_identically_and_splits_are_disjoint():
 def test_bank_cache_key_covers_what_the_generator_reads_from_the_robot():
     import copy
 
-    from getup_bench.eval.banks import bank_path
+    from getup_bench.tasks.banks import bank_path
 
     robot = robot_lib.builtin("bez3")
     changed = copy.copy(robot)

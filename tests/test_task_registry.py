@@ -189,7 +189,7 @@ def test_every_id_registered_with_gymnasium():
 
 
 def test_import_is_light():
-    heavy = ("mujoco", "torch", "getup_bench.tasks.envs", "getup_bench.robots", "getup_bench.eval.banks")
+    heavy = ("mujoco", "torch", "getup_bench.tasks.envs", "getup_bench.robots", "getup_bench.tasks.banks")
     code = f"import sys, getup_bench; print([m for m in {heavy!r} if m in sys.modules])"
     assert _python(code) == "[]"
 
@@ -461,3 +461,34 @@ def test_vector_env_contract_errors_and_robot_option():
         gym.make_vec("GetUp-Bez2-v0", num_envs=2, render_mode="rgb_array")
     with pytest.raises(ValueError, match="render_mode='human' is not supported"):
         GetUpEnv("GetUp-Bez2-v0", render_mode="human")
+
+
+# --- Gymnasium conventions ------------------------------------------------------------------------
+
+
+def test_unknown_make_keywords_name_the_allowed_ones():
+    with pytest.raises(ValueError, match=r"unknown keyword argument\(s\) \['spilt'\].*allowed: split, backend"):
+        gym.make("getup_bench:GetUp-Bez1-v1", spilt="eval")
+    with pytest.raises(ValueError, match=r"\['num_env'\].*num_envs"):
+        gym.make_vec("getup_bench:GetUp-Bez1-v1", num_envs=2, num_env=4)
+
+
+def test_rgb_array_frames_have_the_requested_size():
+    env = gym.make("getup_bench:GetUp-Bez1-v1", render_mode="rgb_array", width=320, height=200)
+    try:
+        env.reset(seed=0)
+        frame = env.render()
+        assert frame.shape == (200, 320, 3) and frame.dtype == np.uint8 and frame.std() > 1
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match=r"width and height must be ints in \[16, 8192\]"):
+        gym.make("getup_bench:GetUp-Bez1-v1", render_mode="rgb_array", width=0)
+
+
+def test_human_rendering_without_a_display_fails_clearly(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the display check is Linux-only")
+    with pytest.raises(gym.error.DependencyNotInstalled, match="needs a display.*render_mode='rgb_array'"):
+        gym.make("getup_bench:GetUp-Bez1-v1", render_mode="human")

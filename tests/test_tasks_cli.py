@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from getup_bench.cli import main
-from getup_bench.eval.banks import Bank, BankError, load_or_build
 from getup_bench.robots import builtin
 from getup_bench.tasks import TASKS
+from getup_bench.tasks.banks import Bank, BankError, load_or_build
 from getup_bench.tasks.envs import GetUpEnv, GetUpVectorEnv, make_core
 from getup_bench.tasks.semantics import V0
 
@@ -77,7 +77,7 @@ def test_tasks_show_json_and_unknown(capsys):
 
 def _summary_rows(out: str) -> list[list[str]]:
     return [
-        line.split() for line in out.splitlines() if line.split() and line.split()[-1] in ("built", "cached")
+        line.split() for line in out.splitlines() if line.split() and line.split()[-1] in ("built", "cached", "shipped")
     ]
 
 
@@ -105,6 +105,7 @@ def test_banks_build_task_both_splits(capsys):
     assert rc == 0
     rows = _summary_rows(out)
     assert [r[:3] for r in rows] == [["bez1", "train", str(TINY)], ["bez1", "eval", "100"]]
+    assert rows[1][-1] == "shipped"
     spec = TASKS["GetUp-Bez1-v0"]
     assert rows[1][-2] == load_or_build(builtin("bez1"), "eval", spec.banks.eval_seed, 100).hash
 

@@ -24,8 +24,8 @@ import numpy as np
 import pytest
 
 from getup_bench.backends.mujoco_cpu import MujocoCPUBackend
-from getup_bench.eval.banks import Bank
 from getup_bench.tasks import semantics as sem
+from getup_bench.tasks.banks import Bank
 from getup_bench.tasks.core import GetUpCore
 from getup_bench.tasks.spec import NO_RANDOMIZATION
 

@@ -31,9 +31,9 @@ pytest.importorskip("mujoco_warp")
 torch = pytest.importorskip("torch")
 
 from getup_bench.backends import make_backend  # noqa: E402
-from getup_bench.eval.banks import generate_bank  # noqa: E402
 from getup_bench.robots import BUILTIN_ROBOTS, builtin, load  # noqa: E402
 from getup_bench.tasks import semantics as sem  # noqa: E402
+from getup_bench.tasks.banks import generate_bank  # noqa: E402
 from getup_bench.tasks.core import GetUpCore  # noqa: E402
 from getup_bench.tasks.spec import NO_RANDOMIZATION  # noqa: E402
 

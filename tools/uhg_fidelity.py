@@ -23,10 +23,10 @@ import numpy as np
 
 from getup_bench.agents.baselines import OnnxPolicy
 from getup_bench.backends.mujoco_cpu import MujocoCPUBackend
-from getup_bench.eval.banks import Bank
 from getup_bench.eval.evaluate import evaluate_policy, run_episodes
 from getup_bench.robots import load
 from getup_bench.tasks import semantics as sem
+from getup_bench.tasks.banks import Bank
 from getup_bench.tasks.core import GetUpCore
 from getup_bench.tasks.envs import task_banks
 from getup_bench.tasks.registry import ROBOT_TOKENS, ROBOTS, get_spec

@@ -255,7 +255,7 @@ def measure_buffers(robot: Robot, nstates: int = 6, nsteps: int = 500, seed: int
     targets every 50 ms) for ``nsteps`` physics steps, tracking MuJoCo's ncon/nefc and the pairs
     that would pass MuJoCo-Warp's broadphase.
     """
-    from getup_bench.eval.banks import _candidates
+    from getup_bench.tasks.banks import _candidates
 
     m = robot.model
     rng = np.random.default_rng(seed)

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import argparse
 import difflib
-import functools
 import json
-from collections.abc import Callable
 from typing import Any
 
 from getup_bench.cli import CliError
@@ -27,6 +25,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     build.add_argument("--assets", help="asset set of the task's robots, e.g. uhg")
     build.add_argument("--train-size", type=int, metavar="N", help="override the training-bank size")
     build.add_argument("--json", action="store_true", help="print the summaries as JSON")
+    build.add_argument(
+        "--rebuild", action="store_true", help="delete the cached banks first and build them again"
+    )
     build.set_defaults(func=cmd_build)
 
     imp = sub.add_parser("import", help="turn explicit start states (.npz or .json) into a cached bank")
@@ -78,66 +79,61 @@ def summary_table(summaries: list[dict]) -> str:
     return format_table(header, rows, right=(2, 3, 4, 5, 6, 8))
 
 
-def _jobs(args: argparse.Namespace) -> list[tuple[Any, str, Callable[[], Any]]]:
-    """(robot, split, build-or-load function) for every bank the command asks for."""
-    from getup_bench.eval.banks import load_or_build
-    from getup_bench.tasks.envs import task_banks, task_robots
+def _jobs(args: argparse.Namespace) -> list[tuple[Any, str, int, int, str]]:
+    """(robot, split, seed, size, generator) of every bank the command asks for."""
+    from getup_bench.tasks.envs import default_train_bank_size, task_robots
     from getup_bench.tasks.spec import BankSpec
 
     if args.train_size is not None and args.train_size < 1:
         raise CliError("--train-size must be positive")
     if (args.task is None) == (args.robot is None):
         raise CliError("give a TASK id or --robot NAME (one of the two)")
-    jobs = []
     if args.robot is not None:
         if args.assets:
             raise CliError("--assets applies to a TASK; name the robot as uhg:<robot> instead")
-        robot, b = load_robot(args.robot), BankSpec()
-        for split in SPLITS[args.split]:
-            seed, size, generator = (
-                (b.train_seed, args.train_size or b.train_size, b.train_generator)
-                if split == "train"
-                else (b.eval_seed, b.eval_size, b.eval_generator)
-            )
-            jobs.append(
-                (robot, split, functools.partial(load_or_build, robot, split, seed, size, generator, True))
-            )
-        return jobs
-    spec = _spec(args.task, args.assets)
-    for split in SPLITS[args.split]:
-        for robot in task_robots(spec, split):
-            build = functools.partial(task_banks, spec, [robot], split, True, train_size=args.train_size)
-            jobs.append((robot, split, lambda build=build: build()[0]))
+        pairs, b, train_size = [(load_robot(args.robot), s) for s in SPLITS[args.split]], BankSpec(), None
+    else:
+        spec = _spec(args.task, args.assets)
+        pairs = [(r, s) for s in SPLITS[args.split] for r in task_robots(spec, s)]
+        b, train_size = spec.banks, default_train_bank_size(spec)
+    jobs = []
+    for robot, split in pairs:
+        if split == "train":
+            jobs.append((robot, split, b.train_seed, args.train_size or train_size or b.train_size, b.train_generator))
+        else:
+            jobs.append((robot, split, b.eval_seed, b.eval_size, b.eval_generator))
     return jobs
 
 
 def cmd_build(args: argparse.Namespace) -> int:
     from getup_bench._io import cache_dir
-    from getup_bench.eval.banks import BankError, bank_summary
+    from getup_bench.tasks.banks import BankError, bank_path, bank_summary, load_or_build, pinned_hash
 
     folder = cache_dir("banks")
     summaries = []
-    for robot, split, build in _jobs(args):
-        before = {p.name for p in folder.glob("*.npz")}
+    for robot, split, seed, size, generator in _jobs(args):
+        shipped = pinned_hash(robot, split, seed, size, generator) is not None
+        path = bank_path(robot, split, seed, size, generator)
+        if args.rebuild and not shipped:
+            path.unlink(missing_ok=True)
+        existed = path.exists()
         try:
-            bank = build()
+            bank = load_or_build(robot, split, seed, size, generator, progress=True)
         except BankError as exc:
             raise CliError(str(exc)) from exc
-        new = {p.name for p in folder.glob("*.npz")} - before
-        summaries.append(
-            {**bank_summary(robot, bank), "split": split, "status": "built" if new else "cached"}
-        )
+        status = "shipped" if shipped else "cached" if existed else "built"
+        summaries.append({**bank_summary(robot, bank), "split": split, "status": status})
     if args.json:
         print(json.dumps(summaries, indent=2))
     else:
         print(summary_table(summaries))
-        print(f"\nbank cache: {folder}")
+        print(f"\nbank cache: {folder} (built-in robots' banks ship with the package)")
     return 0
 
 
 def cmd_import(args: argparse.Namespace) -> int:
-    from getup_bench.eval.banks import BankError, bank_summary
     from getup_bench.tasks.bank_files import import_bank
+    from getup_bench.tasks.banks import BankError, bank_summary
     from getup_bench.tasks.registry import ROBOT_TOKENS
 
     robot = load_robot(args.robot)

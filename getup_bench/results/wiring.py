@@ -24,8 +24,8 @@ def get_task_spec(task_id: str, assets: str | None = None) -> TaskSpec:
 
 
 def bank_hash(spec: TaskSpec, robot: str) -> str:
-    """Hash of the evaluation bank of ``robot`` under ``spec`` (``getup_bench.eval.banks``)."""
-    from getup_bench.eval.banks import bank_hash as _bank_hash
+    """Hash of the evaluation bank of ``robot`` under ``spec`` (``getup_bench.tasks.banks``)."""
+    from getup_bench.tasks.banks import bank_hash as _bank_hash
 
     return str(_bank_hash(spec, robot))
 

@@ -1,7 +1,7 @@
 """Imported start-state banks: explicit ``(qpos, ctrl)`` sets saved as cached banks, and loading them.
 
 ``import_bank`` turns an ``.npz`` (arrays ``qpos`` (M, nq) and ``ctrl`` (M, nu)) or a JSON list of
-``{"qpos": [...], "ctrl": [...]}`` into a :class:`~getup_bench.eval.banks.Bank` in the cache (never
+``{"qpos": [...], "ctrl": [...]}`` into a :class:`~getup_bench.tasks.banks.Bank` in the cache (never
 unpickling). ``GetUpEnv(..., bank_file=PATH)`` then starts every episode of that robot from it.
 """
 
@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from getup_bench._io import atomic_write_bytes, cache_dir
-from getup_bench.eval.banks import Bank, BankError
 from getup_bench.robots.robot import Robot
+from getup_bench.tasks.banks import Bank, BankError
 
 IMPORTED = "imported"
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
@@ -106,6 +106,8 @@ def import_bank(path: str | os.PathLike, robot: Robot, name: str | None = None) 
 def load_bank_file(path: str | os.PathLike, robots: Sequence[Robot]) -> tuple[list[Robot], list[Bank]]:
     """The robot of the bank file ``path`` (one of ``robots``, same model) and the bank."""
     bank = Bank.from_file(path)
+    if bank.recorded_hash is not None:
+        bank.check(path, None, "import the states again (`getup-bench banks import`)")
     names = [r.name for r in robots]
     if bank.robot not in names:
         raise BankError(f"{path}: bank is for robot {bank.robot!r}, which is not one of {names}")

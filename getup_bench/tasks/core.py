@@ -14,9 +14,9 @@ import numpy as np
 
 from getup_bench._lagged import LaggedCopies
 from getup_bench.backends.base import Backend
-from getup_bench.eval.banks import Bank
 from getup_bench.robots.robot import PITCH_DOFS, Robot
 from getup_bench.tasks import semantics as sem
+from getup_bench.tasks.banks import Bank
 from getup_bench.tasks.spec import DomainRandomization
 
 

@@ -18,9 +18,9 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from getup_bench.backends import make_backend
-from getup_bench.eval.banks import Bank, load_or_build
 from getup_bench.robots.robot import Robot
 from getup_bench.tasks import semantics as sem
+from getup_bench.tasks.banks import Bank, load_or_build
 from getup_bench.tasks.core import GetUpCore, _to_np
 from getup_bench.tasks.registry import DEPRECATED, get_spec
 from getup_bench.tasks.spec import NO_RANDOMIZATION, DomainRandomization, TaskSpec
@@ -85,7 +85,7 @@ def default_train_bank_size(spec: TaskSpec) -> int:
 
 
 def task_banks(
-    spec: TaskSpec, robots: list[Robot], split: str, progress: bool = False, train_size: int | None = None
+    spec: TaskSpec, robots: list[Robot], split: str, progress: bool = True, train_size: int | None = None
 ) -> list[Bank]:
     """Each robot's bank (cached). ``train_size`` overrides the training-bank size (quick tests)."""
     b = spec.banks
@@ -116,7 +116,7 @@ def make_core(
     robots: list[Robot] | None = None,
     banks: list[Bank] | None = None,
     train_bank_size: int | None = None,
-    progress: bool = False,
+    progress: bool = True,
     bank_file: str | os.PathLike | None = None,
 ) -> tuple[TaskSpec, GetUpCore]:
     """Build the batched task core (robots, banks, backend) of ``task`` for ``split``.
@@ -134,6 +134,31 @@ def make_core(
     be = make_backend(backend, robots, num_envs, device=device)
     semantics = sem.semantics_of(spec.semantics)
     return spec, GetUpCore(be, banks, _randomization(spec, split, randomize), seed=seed, semantics=semantics)
+
+
+ENV_KWARGS = (
+    "split", "backend", "device", "randomize", "assets", "seed", "train_bank_size", "progress", "bank_file",
+    "robots", "banks",
+)  # fmt: skip
+
+
+def check_env_kwargs(kwargs: dict[str, Any], extra: tuple[str, ...] = ()) -> None:
+    """A ValueError naming the allowed keywords when ``gym.make``/``make_vec`` passed an unknown one."""
+    unknown = sorted(set(kwargs) - set(ENV_KWARGS))
+    if unknown:
+        allowed = ", ".join(k for k in (*ENV_KWARGS[:-2], *extra))
+        raise ValueError(f"unknown keyword argument(s) {unknown} for a getup-bench env; allowed: {allowed}")
+
+
+def _check_display() -> None:
+    """Fail at construction, not at the first render, when no window can be opened (Linux)."""
+    import sys
+
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise gym.error.DependencyNotInstalled(
+            "render_mode='human' opens MuJoCo's viewer and needs a display (DISPLAY is not set); "
+            "use render_mode='rgb_array' or `getup-bench eval --video out.mp4`"
+        )
 
 
 def warn_if_deprecated(spec: TaskSpec, stacklevel: int = 3) -> None:
@@ -186,16 +211,29 @@ class GetUpEnv(gym.Env):
     """One get-up episode at a time (Gymnasium API). Episodes end by termination or after 5 s
     (100 control steps in v0, 101 in v1 and v2 as in the released code)."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
 
     def __init__(
-        self, task_id: str | TaskSpec = "GetUp-Wolfgang-v1", render_mode: str | None = None, **kwargs
+        self,
+        task_id: str | TaskSpec = "GetUp-Wolfgang-v1",
+        render_mode: str | None = None,
+        width: int = 640,
+        height: int = 480,
+        **kwargs,
     ):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(
-                f"render_mode={render_mode!r} is not supported: use 'rgb_array' (frames as arrays) "
-                "or `getup-bench eval --video out.mp4` for a video"
+                f"render_mode={render_mode!r} is not supported: use 'rgb_array' (frames as arrays), "
+                "'human' (MuJoCo's viewer) or `getup-bench eval --video out.mp4` for a video"
             )
+        check_env_kwargs(kwargs, extra=("render_mode", "width", "height"))
+        if not (isinstance(width, int) and isinstance(height, int) and 16 <= width <= 8192 and 16 <= height <= 8192):
+            raise ValueError(f"width and height must be ints in [16, 8192] pixels, got {width!r} x {height!r}")
+        if render_mode == "human":
+            _check_display()
+        self.width, self.height = width, height
+        self._viewer: Any = None
+        self._viewer_robot: int | None = None
         self.spec_task, self.core = make_core(task_id, 1, **kwargs)
         warn_if_deprecated(self.spec_task)
         self.task_id = self.spec_task.id
@@ -273,14 +311,42 @@ class GetUpEnv(gym.Env):
         return _to_np(res.obs)[0], float(_to_np(res.reward)[0]), term, trunc, info
 
     def render(self):
-        if self.render_mode != "rgb_array":
-            return None
-        from getup_bench.robots.render import render_array
+        r = int(_to_np(self.core.backend.env_robot)[0])
+        robot, qpos = self.core.robots[r], self.core.backend.get_qpos(0)
+        if self.render_mode == "rgb_array":
+            from getup_bench.robots.render import render_array
 
-        robot = self.core.robots[int(_to_np(self.core.backend.env_robot)[0])]
-        return render_array(robot, self.core.backend.get_qpos(0))
+            return render_array(robot, qpos, width=self.width, height=self.height)
+        if self.render_mode == "human":
+            self._show(r, robot, qpos)
+        return None
+
+    def _show(self, r: int, robot, qpos) -> None:
+        """Draw the current state in MuJoCo's passive viewer (one window; reopened when the robot changes)."""
+        import mujoco
+        import mujoco.viewer
+
+        if self._viewer is not None and (self._viewer_robot != r or not self._viewer.is_running()):
+            self._viewer.close()
+            self._viewer = None
+        if self._viewer is None:
+            self._viewer_data = mujoco.MjData(robot.model)
+            try:
+                self._viewer = mujoco.viewer.launch_passive(robot.model, self._viewer_data)
+            except Exception as exc:  # no display, no GLFW, or macOS without mjpython
+                raise gym.error.DependencyNotInstalled(
+                    f"render_mode='human' could not open MuJoCo's viewer ({exc}); use render_mode='rgb_array' "
+                    "or `getup-bench eval --video out.mp4`"
+                ) from None
+            self._viewer_robot = r
+        self._viewer_data.qpos[:] = qpos
+        mujoco.mj_forward(robot.model, self._viewer_data)
+        self._viewer.sync()
 
     def close(self):
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
         self.core.close()
 
 
@@ -289,6 +355,10 @@ class GetUpVectorEnv(VectorEnv):
 
     ``infos`` holds per-env arrays: ``robot`` (the robot of the step's episode), and where an episode ended (mask
     ``_final_obs``): ``final_obs``, ``is_success``, ``time_to_stand``, ``unstable``.
+
+    Return types follow the backend: numpy arrays on ``backend="mujoco"``; on ``backend="warp"`` the
+    observations, rewards, ``terminated`` and ``truncated`` are torch tensors on the env's device
+    (no copy to the host), actions may be torch tensors or numpy arrays, and ``infos`` is numpy.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
@@ -306,6 +376,7 @@ class GetUpVectorEnv(VectorEnv):
                 f"the batched env does not render (render_mode={render_mode!r}): use "
                 "gymnasium.make(id, render_mode='rgb_array') or `getup-bench eval --video out.mp4`"
             )
+        check_env_kwargs(kwargs, extra=("num_envs",))
         self.spec_task, self.core = make_core(task_id, num_envs, **kwargs)
         steps = self.core.sem.max_steps
         if max_episode_steps not in (None, steps):  # make_vec passes the registered length

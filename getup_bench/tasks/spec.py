@@ -33,7 +33,7 @@ class BankSpec:
     """Fallen-state banks: training and evaluation come from disjoint seed ranges.
 
     Evaluation banks hold only states that need a get-up; training banks follow upstream's
-    distribution, near-standing starts included (see ``getup_bench.eval.banks``).
+    distribution, near-standing starts included (see ``getup_bench.tasks.banks``).
     """
 
     train_generator: str = "fall-train-v1"

@@ -15,6 +15,14 @@ Only unstable and immediately-terminating states are rejected.
 
 The bank stores qpos and the full ctrl vector. Every candidate is rolled out independently, so a
 bank is bit-identical when rebuilt from the same model, generator, seed and size.
+
+Trust chain. The built-in robots' banks ship with the package (``banks_data/``) and their content
+hashes are pinned in ``banks_data/pinned.json``: they are loaded, never built, and a shipped file
+that does not match its pinned hash is an error. Other banks (official models, procedural robots,
+MJCF files) are built once into the user cache with their content hash recorded in the file; the
+cache key holds the generator's fingerprint, so the same code, model, seed and size rebuild the
+same hash anywhere. A cached file whose content no longer matches its record is an error naming
+the file and the fix, never used.
 """
 
 from __future__ import annotations
@@ -23,9 +31,11 @@ import functools
 import hashlib
 import inspect
 import io
+import json
 import os
 import zlib
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -44,6 +54,8 @@ STANDING_CLEARANCE = 0.01  # m above the floor for the near-standing branch's up
 SETTLE_STEPS = 1000  # 2 s
 _CHUNK_STEPS = 100
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+SHIPPED_DIR = Path(__file__).with_name("banks_data")
+PINNED_FILE = SHIPPED_DIR / "pinned.json"
 
 
 class BankError(ValueError):
@@ -59,6 +71,9 @@ class Bank:
     generator: str
     qpos: np.ndarray = field(repr=False)
     ctrl: np.ndarray = field(repr=False)
+    #: the content hash the file recorded when it was written (None: not read from a file, or an
+    #: older file without one)
+    recorded_hash: str | None = field(default=None, repr=False)
 
     def __len__(self) -> int:
         return int(self.qpos.shape[0])
@@ -76,7 +91,7 @@ class Bank:
             buf,
             qpos=self.qpos,
             ctrl=self.ctrl,
-            meta=np.array([self.robot, self.model_hash, self.split, str(self.seed), self.generator]),
+            meta=np.array([self.robot, self.model_hash, self.split, str(self.seed), self.generator, self.hash]),
         )
         return buf.getvalue()
 
@@ -84,10 +99,25 @@ class Bank:
     def from_file(cls, path) -> Bank:
         try:
             with np.load(path, allow_pickle=False) as z:
-                robot, model_hash, split, seed, generator = (str(x) for x in z["meta"])
-                return cls(robot, model_hash, split, int(seed), generator, z["qpos"], z["ctrl"])
+                meta = [str(x) for x in z["meta"]]
+                robot, model_hash, split, seed, generator = meta[:5]
+                recorded = meta[5] if len(meta) > 5 else None
+                return cls(robot, model_hash, split, int(seed), generator, z["qpos"], z["ctrl"], recorded)
         except (OSError, KeyError, ValueError) as exc:
             raise BankError(f"{path}: not a valid bank file ({exc}); delete it to rebuild") from exc
+
+    def check(self, path, expected: str | None, fix: str) -> Bank:
+        """``self`` if its content hash is ``expected`` (default: the hash its file recorded), else a
+        :class:`BankError` naming ``path`` and ``fix``."""
+        expected = expected or self.recorded_hash
+        if expected is None:
+            raise BankError(f"{path}: bank file records no content hash (written by an older getup-bench); {fix}")
+        if self.hash != expected:
+            raise BankError(
+                f"{path}: bank content (hash {self.hash}) does not match its recorded hash {expected}, "
+                f"so it was changed after it was made; {fix}"
+            )
+        return self
 
 
 def _rng(robot: Robot, seed: int) -> np.random.Generator:
@@ -253,15 +283,48 @@ def bank_path(robot: Robot, split: str, seed: int, size: int, generator: str = E
     return cache_dir("banks") / name
 
 
+def bank_key(robot: Robot, split: str, seed: int, size: int, generator: str = EVAL_GENERATOR) -> str:
+    """What names a bank independently of the generator's code: robot, model, generator, split,
+    seed and size (the key of the pinned table)."""
+    return f"{robot.name}-{_robot_key(robot)}-{generator}-{split}-s{seed}-n{size}"
+
+
+@functools.cache
+def pinned_banks() -> dict:
+    """The shipped banks' table: ``{"generator_fingerprint": ..., "banks": {key: {file, hash, ...}}}``."""
+    if not PINNED_FILE.is_file():
+        return {"generator_fingerprint": None, "banks": {}}
+    return json.loads(PINNED_FILE.read_text())
+
+
+def pinned_hash(robot: Robot, split: str, seed: int, size: int, generator: str = EVAL_GENERATOR) -> str | None:
+    """The content hash pinned in the package for this bank (None: not a shipped bank)."""
+    entry = pinned_banks()["banks"].get(bank_key(robot, split, seed, size, generator))
+    return None if entry is None else str(entry["hash"])
+
+
+def rebuild_hint(robot: Robot, split: str) -> str:
+    return f"delete it and rebuild with `getup-bench banks build --robot {robot.name} --split {split}`"
+
+
 def load_or_build(
-    robot: Robot, split: str, seed: int, size: int, generator: str = EVAL_GENERATOR, progress: bool = False
+    robot: Robot, split: str, seed: int, size: int, generator: str = EVAL_GENERATOR, progress: bool = True
 ) -> Bank:
-    """The cached bank, built (and written atomically) when absent."""
+    """The bank: shipped with the package (checked against its pinned hash), else cached (checked
+    against the hash recorded when built), else built with a progress bar and cached atomically."""
+    entry = pinned_banks()["banks"].get(bank_key(robot, split, seed, size, generator))
+    if entry is not None:
+        path = SHIPPED_DIR / entry["file"]
+        fix = "reinstall getup-bench (`pip install --force-reinstall --no-deps getup-bench`)"
+        if not path.is_file():
+            raise BankError(f"{path}: shipped bank is missing; {fix}")
+        return Bank.from_file(path).check(path, str(entry["hash"]), fix)
     path = bank_path(robot, split, seed, size, generator)
     if path.exists():
-        bank = Bank.from_file(path)
-        if bank.model_hash == robot.model_hash and len(bank) == size:
-            return bank
+        bank = Bank.from_file(path).check(path, None, rebuild_hint(robot, split))
+        if bank.model_hash != robot.model_hash or len(bank) != size:
+            raise BankError(f"{path}: bank is for another model or size than its name says; {rebuild_hint(robot, split)}")
+        return bank
     bank = generate_bank(robot, size, seed, split, generator, progress=progress)
     atomic_write_bytes(path, bank.to_bytes())
     return bank

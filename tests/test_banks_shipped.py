@@ -1,0 +1,104 @@
+"""The banks' trust chain: shipped banks with pinned hashes, and cached banks that check themselves."""
+
+from __future__ import annotations
+
+import shutil
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import getup_bench  # noqa: F401 - registers the tasks
+from getup_bench import robots as robot_lib
+from getup_bench.tasks import banks as B
+from getup_bench.tasks.registry import get_spec, task_ids
+from getup_bench.tasks.spec import BankSpec
+
+
+def _no_building(monkeypatch):
+    def refuse(robot, *args, **kwargs):
+        raise AssertionError(f"built a bank for {robot.name}: it should have shipped")
+
+    monkeypatch.setattr(B, "generate_bank", refuse)
+
+
+def test_every_builtin_task_opens_from_the_shipped_banks(monkeypatch):
+    _no_building(monkeypatch)
+    ids = [t for t in task_ids() if get_spec(t).procedural is None]
+    assert len(ids) >= 70
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)  # v0 ids warn that they are deprecated
+        for task in ids:
+            for split in ("train", "eval"):
+                env = gym.make(task, split=split)
+                env.reset(seed=0)
+                env.close()
+
+
+def test_pins_cover_every_builtin_robot_and_the_current_generator():
+    pins = B.pinned_banks()
+    assert pins["generator_fingerprint"] == B.generator_fingerprint(), (
+        "the bank generator changed: rerun tools/ship_banks.py (and tools/ship_banks.py --check)"
+    )
+    b = BankSpec()
+    for name in robot_lib.BUILTIN_ROBOTS:
+        robot = robot_lib.builtin(name)
+        for split, seed, size, gen in (
+            ("train", b.train_seed, b.train_size, b.train_generator),
+            ("eval", b.eval_seed, b.eval_size, b.eval_generator),
+        ):
+            pinned = B.pinned_hash(robot, split, seed, size, gen)
+            assert pinned is not None, f"{name}/{split} bank is not shipped: rerun tools/ship_banks.py"
+            assert B.load_or_build(robot, split, seed, size, gen).hash == pinned
+
+
+def test_a_shipped_evaluation_bank_regenerates_to_its_pinned_hash():
+    robot, b = robot_lib.builtin("sigmaban"), BankSpec()
+    bank = B.generate_bank(robot, b.eval_size, b.eval_seed, "eval", b.eval_generator)
+    assert bank.hash == B.pinned_hash(robot, "eval", b.eval_seed, b.eval_size, b.eval_generator)
+
+
+def _rewrite(path, **arrays):
+    with np.load(path, allow_pickle=False) as z:
+        data = {k: z[k] for k in z.files}
+    data.update(arrays)
+    np.savez_compressed(path, **data)
+
+
+def test_a_tampered_shipped_bank_is_an_error(tmp_path, monkeypatch):
+    shipped = tmp_path / "banks_data"
+    shutil.copytree(B.SHIPPED_DIR, shipped)
+    monkeypatch.setattr(B, "SHIPPED_DIR", shipped)
+    robot, b = robot_lib.builtin("sigmaban"), BankSpec()
+    file = shipped / "sigmaban-eval.npz"
+    good = B.load_or_build(robot, "eval", b.eval_seed, b.eval_size, b.eval_generator)
+    standing = np.tile(robot.nominal_qpos, (len(good), 1))  # every state replaced by the standing pose
+    _rewrite(file, qpos=standing)
+    with pytest.raises(B.BankError, match="does not match its recorded hash .*reinstall getup-bench"):
+        B.load_or_build(robot, "eval", b.eval_seed, b.eval_size, b.eval_generator)
+    file.unlink()
+    with pytest.raises(B.BankError, match="shipped bank is missing"):
+        B.load_or_build(robot, "eval", b.eval_seed, b.eval_size, b.eval_generator)
+
+
+def test_a_cached_bank_checks_its_recorded_hash(tmp_path, monkeypatch):
+    monkeypatch.setenv("GETUP_BENCH_CACHE", str(tmp_path))
+    robot = robot_lib.build_robot(robot_lib.sample_morphology(np.random.default_rng(3)))  # not shipped
+    bank = B.load_or_build(robot, "eval", 5, 6, progress=False)
+    path = B.bank_path(robot, "eval", 5, 6)
+    assert path.exists() and B.Bank.from_file(path).recorded_hash == bank.hash
+    assert B.load_or_build(robot, "eval", 5, 6).hash == bank.hash  # read back, checked
+
+    _rewrite(path, qpos=bank.qpos + 0.01)
+    with pytest.raises(B.BankError, match="changed after it was made; delete it and rebuild with"):
+        B.load_or_build(robot, "eval", 5, 6)
+
+    meta = np.array([robot.name, robot.model_hash, "eval", "5", "fall-v1"])  # an older file: no record
+    _rewrite(path, qpos=bank.qpos, meta=meta)
+    with pytest.raises(B.BankError, match="records no content hash"):
+        B.load_or_build(robot, "eval", 5, 6)
+
+    path.write_bytes(b"not a bank")
+    with pytest.raises(B.BankError, match="not a valid bank file"):
+        B.load_or_build(robot, "eval", 5, 6)
