@@ -13,23 +13,15 @@ import pytest
 from getup_bench import results as R
 from getup_bench import tasks
 from getup_bench.cli import main
-from getup_bench.leaderboard import store
+from getup_bench.leaderboard import store, tables
 from getup_bench.leaderboard.onnx_policy import PolicyError, check_onnx
 from getup_bench.leaderboard.paper import RELEASED_SUBMITTER, SUBMITTER, import_paper, paper_results
 from getup_bench.leaderboard.submit import SubmissionError, submit
 from getup_bench.results import wiring
 
 PAPER = Path(__file__).resolve().parents[2] / "shared" / "reference" / "paper-results.json"
-TASK = "GetUp-LOO-Wolfgang-v0"
-
-
-def fake_bank_hash(spec, robot: str) -> str:
-    return f"{abs(hash((spec.hash, robot))) % 16**16:016x}"
-
-
-@pytest.fixture(autouse=True)
-def _banks(monkeypatch):
-    monkeypatch.setattr(wiring, "bank_hash", fake_bank_hash)
+TASK = "GetUp-LOO-Wolfgang-v1"
+FIVE = (0.5, 0.6, 0.7, 0.55, 0.65)  # rates of a rankable (five-seed) result
 
 
 @pytest.fixture(scope="module")
@@ -51,30 +43,41 @@ def snapshot(d: Path) -> dict[str, bytes]:
     return {str(p.relative_to(d)): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file()}
 
 
-def make_result(path: Path, rates=(0.5, 0.6, 0.7), task: str = TASK, created: str | None = None) -> Path:
+def make_result(
+    path: Path, rates=FIVE, task: str = TASK, created: str | None = None, episodes: int = 100
+) -> Path:
     spec = tasks.get_spec(task)
     res = R.new_result(spec, agent="crossq", preset="test", hyperparameters={"lr": 1e-3}, backend="mujoco",
                        device="cpu", git_commit=None, created=created)  # fmt: skip
     for i, rate in enumerate(rates):
-        k = round(rate * 100)
-        per = {r: {"successes": k, "episodes": 100, "time_to_stand_mean_s": 1.0} for r in spec.eval_robots}
+        k = round(rate * episodes)
+        per = {r: {"successes": k, "episodes": episodes, "time_to_stand_mean_s": 1.0} for r in spec.eval_robots}
         R.add_seed(res, i, per, env_steps=10, wall_time_s=1.0, policy_path=f"seed{i}.onnx")
     R.write_result(path, R.finalize(res))
     return path
 
 
-def tiny_onnx(path: Path, in_dim: int = 27, out_dim: int = 5) -> Path:
+def tiny_onnx(
+    path: Path, in_dim: int = 27, out_dim: int = 5, declared_out: int | None = None, nan: bool = False
+) -> Path:
+    """A linear-tanh policy; ``declared_out`` declares another output width than it computes,
+    ``nan`` makes every action 0/0."""
     import onnx
     from onnx import TensorProto, helper, numpy_helper
 
     w = numpy_helper.from_array(
         np.random.default_rng(0).normal(0, 0.1, (in_dim, out_dim)).astype(np.float32), "W"
     )
+    nodes = [helper.make_node("MatMul", ["obs", "W"], ["h"]), helper.make_node("Tanh", ["h"], ["t"])]
+    if nan:
+        nodes += [helper.make_node("Sub", ["t", "t"], ["z"]), helper.make_node("Div", ["z", "z"], ["actions"])]
+    else:
+        nodes += [helper.make_node("Identity", ["t"], ["actions"])]
     graph = helper.make_graph(
-        [helper.make_node("MatMul", ["obs", "W"], ["h"]), helper.make_node("Tanh", ["h"], ["actions"])],
+        nodes,
         "policy",
         [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["N", in_dim])],
-        [helper.make_tensor_value_info("actions", TensorProto.FLOAT, ["N", out_dim])],
+        [helper.make_tensor_value_info("actions", TensorProto.FLOAT, ["N", declared_out or out_dim])],
         [w],
     )
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
@@ -90,7 +93,8 @@ def test_import_paper_reproduces_paper_numbers(board):
     paper = json.loads(PAPER.read_text())
     loo = store.load_board(board, "loo")
     assert len(loo["entries"]) == 7 and all(e["status"] == "reported" for e in loo["entries"])
-    e = next(e for e in loo["entries"] if e["task"]["id"] == "GetUp-LOO-Bez1-v0")
+    e = next(e for e in loo["entries"] if e["task"]["id"] == "GetUp-LOO-Bez1-v1")
+    assert e["task"]["semantics"] == "v1" and e["rank"] is None and not e["standing"]["ranked"]
     assert e["task"]["spec_hash"] is None and all(v is None for v in e["banks"].values())
     assert "upstream" in e["reported"]["note"]
     cell = paper["loo"]["bez1"]["bez1"]
@@ -98,7 +102,7 @@ def test_import_paper_reproduces_paper_numbers(board):
     assert e["score"]["ci95"] == pytest.approx([v / 100 for v in cell["ci95_bca"]], abs=1e-5)
     scale = store.load_board(board, "scale")
     assert len(scale["entries"]) == 14
-    k4 = next(e for e in scale["entries"] if e["task"]["id"] == "GetUp-Scale-Wolfgang-k4-v0")
+    k4 = next(e for e in scale["entries"] if e["task"]["id"] == "GetUp-Scale-Wolfgang-k4-v1")
     assert k4["summary"]["wolfgang"]["mean"] == pytest.approx(0.858)
     assert k4["score"]["metric"] == "target" and k4["score"]["robots"] == ["wolfgang"]
     before = snapshot(board)
@@ -111,9 +115,9 @@ def test_leaderboard_p_values_match_paper(board, capsys):
     assert main(["leaderboard", "loo", "--leaderboards", str(board), "--format", "json"]) == 0
     rows = {r["task"]: r for r in json.loads(capsys.readouterr().out)}
     for robot, tok in (("bez1", "Bez1"), ("wolfgang", "Wolfgang"), ("nugus", "Nugus")):
-        row = rows[f"GetUp-LOO-{tok}-v0"]
+        row = rows[f"GetUp-LOO-{tok}-v1"]
         assert row["p_vs_specialist"] == pytest.approx(paper["loo"][robot][robot]["welch_p_vs_specialist"])
-    assert main(["leaderboard", "GetUp-LOO-Bez1-v0", "--leaderboards", str(board)]) == 0
+    assert main(["leaderboard", "GetUp-LOO-Bez1-v1", "--leaderboards", str(board)]) == 0
     out = capsys.readouterr().out
     assert "20.1" in out and "12.1–34.1" in out and "0.0039*" in out
     assert main(["leaderboard", "GetUp-Nope-v0", "--leaderboards", str(board)]) == 2
@@ -150,8 +154,8 @@ def test_submit_round_trip_and_compare(board, tmp_path, capsys):
     assert entry["task"]["spec_hash"] == tasks.get_spec(TASK).hash
     assert (board / "README.md").read_text().count(eid[:8]) == 1
     loo = store.load_board(board, "loo")
-    ranks = [e["rank"] for e in loo["entries"] if e["task"]["id"] == TASK]
-    assert sorted(ranks) == [1, 2]
+    ranks = {e["status"]: e["rank"] for e in loo["entries"] if e["task"]["id"] == TASK}
+    assert ranks == {"submitted": 1, "reported": None}  # the paper's row is never ranked against it
     # compare the submission with the reported LOO-Wolfgang row (entry id) and a file
     reported = next(e for e in loo["entries"] if e["task"]["id"] == TASK and e["status"] == "reported")
     assert main(["compare", str(res), reported["entry_id"], "--leaderboards", str(board)]) == 0
@@ -163,8 +167,8 @@ def test_submit_round_trip_and_compare(board, tmp_path, capsys):
 
 
 def test_compare_without_common_robots_fails(tmp_path, capsys):
-    a = make_result(tmp_path / "a.json", task="GetUp-Bez1-v0")
-    b = make_result(tmp_path / "b.json", task="GetUp-Nugus-v0")
+    a = make_result(tmp_path / "a.json", task="GetUp-Bez1-v1")
+    b = make_result(tmp_path / "b.json", task="GetUp-Nugus-v1")
     assert main(["compare", str(a), str(b)]) == 2
     assert "no robot is evaluated in both" in capsys.readouterr().err
 
@@ -207,7 +211,7 @@ def test_refused_submissions_change_nothing(board, tmp_path, capsys):
     _refused(board, [str(bad)], capsys, "banks/nugus: bank hash mismatch")
 
     obj = json.loads(text)
-    obj["task"]["id"] = "GetUp-LOO-Robby-v0"
+    obj["task"]["id"] = "GetUp-LOO-Robby-v1"
     bad.write_text(json.dumps(obj))
     _refused(board, [str(bad)], capsys, "unknown task id")
 
@@ -221,7 +225,7 @@ def test_refused_submissions_change_nothing(board, tmp_path, capsys):
 
     junk = tmp_path / "junk.onnx"
     junk.write_bytes(b"\x80\x04not a model")
-    _refused(board, [str(good), "--policy", str(junk)], capsys, "not an ONNX model")
+    _refused(board, [str(good), "--policy", str(junk), "--policy-seed", "0"], capsys, "not an ONNX model")
 
     assert main(["submit", str(good), "--leaderboards", str(board), "--no-render"]) == 0
     capsys.readouterr()
@@ -246,7 +250,6 @@ def test_onnx_checks(tmp_path):
 
 def _submit_one(args) -> str:
     path, directory = args
-    wiring.bank_hash = fake_bank_hash  # the parent's monkeypatch, explicitly (spawn-safe)
     return submit(path, directory, name="proc", render=False).entry_id
 
 
@@ -259,6 +262,104 @@ def test_concurrent_submits_lose_nothing(board, tmp_path):
     assert set(ids) <= {e["entry_id"] for e in entries}
     assert len(entries) == 7 + 4 and len(set(ids)) == 4
     assert not [p for p in board.rglob("*.tmp")]
+
+
+# --- the protocol: crafted submissions ---------------------------------------------------------
+
+
+def test_too_few_seeds_or_states_are_provisional_never_ranked(board, tmp_path, capsys):
+    one = make_result(tmp_path / "one.json", rates=(1.0,))
+    assert main(["submit", str(one), "--leaderboards", str(board), "--no-render"]) == 0
+    assert "provisional: 1 seed(s); ranking needs at least 5" in capsys.readouterr().out
+    few = make_result(tmp_path / "few.json", rates=(1.0,) * 5, episodes=1)  # 1 of the 100 states
+    assert main(["submit", str(few), "--leaderboards", str(board), "--no-render"]) == 0
+    assert "a seed evaluated 1 of the 100 states" in capsys.readouterr().out
+    good = make_result(tmp_path / "good.json", rates=(0.3,) * 5)
+    assert main(["submit", str(good), "--leaderboards", str(board), "--no-render"]) == 0
+    capsys.readouterr()
+    rows = [e for e in store.load_board(board, "loo")["entries"] if e["task"]["id"] == TASK]
+    assert [(e["score"]["mean"], e["rank"]) for e in rows[:3]] == [(0.3, 1), (1.0, None), (1.0, None)]
+    assert rows[3]["status"] == "reported" and rows[3]["rank"] is None
+    assert main(["leaderboard", TASK, "--leaderboards", str(board)]) == 0
+    out = capsys.readouterr().out
+    assert out.index("Measured") < out.index("Reported") and "10 steps" in out  # the budget column
+
+
+def _edited(path: Path, tmp_path: Path, edit) -> Path:
+    obj = json.loads(path.read_text())
+    edit(obj)
+    out = tmp_path / "edited.json"
+    out.write_text(json.dumps(obj))
+    return out
+
+
+def test_crafted_submissions_are_refused_with_one_line(board, tmp_path, capsys):
+    good = make_result(tmp_path / "good.json", created="2026-01-01T00:00:00Z")
+    cases = [
+        (lambda o: o["task"].update(zero_shot_robots=["bez1"]), "task/zero_shot_robots"),
+        (lambda o: o["task"].update(eval_robots=["wolfgang"]), "is not an evaluation robot"),
+        (lambda o: o["task"].update(train_robots=["wolfgang"]), "task/train_robots"),
+        (lambda o: o["task"].update(family="specialist"), "task/family"),
+        (lambda o: o["seeds"][0].update(seed=10**400), "seeds/0/seed"),
+        (lambda o: o["seeds"][0].update(env_steps=-1), "seeds/0/env_steps"),
+        (lambda o: o.update(notes=["two\nlines"]), "notes/0"),
+        (lambda o: o["banks"].update(wolfgang="0" * 16), "banks/wolfgang: bank hash mismatch"),
+        (lambda o: o.update(rank=1), "'rank' was unexpected"),
+        (lambda o: o.update(standing={"ranked": True, "reasons": []}), "'standing' was unexpected"),
+    ]
+    for edit, expect in cases:
+        _refused(board, [str(_edited(good, tmp_path, edit))], capsys, expect)
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100_000 + "]" * 100_000)
+    _refused(board, [str(deep)], capsys, "nested too deeply")
+    for url in ("javascript:alert(1)", "https://x.org/\x1b[31m"):
+        _refused(board, [str(good), "--url", url], capsys, "--url must be an http(s) URL")
+    # the same seeds again, only `created` changed: a duplicate
+    assert main(["submit", str(good), "--leaderboards", str(board), "--no-render"]) == 0
+    capsys.readouterr()
+    again = _edited(good, tmp_path, lambda o: o.update(created="2026-02-02T00:00:00Z", extra={"x": 1}))
+    _refused(board, [str(again)], capsys, "duplicate")
+
+
+def test_policies_are_probed_on_evaluation_states(board, tmp_path, capsys):
+    good = make_result(tmp_path / "good.json", rates=(0.4,))
+    lying = tiny_onnx(tmp_path / "lying.onnx", out_dim=4, declared_out=5)  # declares [N,5], returns [N,4]
+    _refused(board, [str(good), "--policy", str(lying)], capsys, "to shape (2, 4); expected (2, 5)")
+    nan = tiny_onnx(tmp_path / "nan.onnx", nan=True)
+    _refused(board, [str(good), "--policy", str(nan)], capsys, "NaN or infinite actions")
+    _refused(board, [str(good), "--policies", str(tmp_path / "nope")], capsys, "not a folder")
+    five = make_result(tmp_path / "five.json")
+    run = _policies(tmp_path / "run", 3)
+    _refused(board, [str(five), "--policies", str(run)], capsys, "no ONNX policy for seed 3 (seed3.onnx)")
+
+
+def test_hand_edited_boards_fail_to_load(board, tmp_path):
+    res = make_result(tmp_path / "r.json")
+    sub = submit(res, board, name="me", render=False)
+    path = store.board_path(board, "loo")
+    pristine = path.read_text()
+
+    def edit(change, expect):
+        obj = json.loads(pristine)
+        entry = next(e for e in obj["entries"] if e["entry_id"] == sub.entry_id)
+        change(entry, obj)
+        path.write_text(json.dumps(obj))
+        with pytest.raises(store.LeaderboardError, match=expect):
+            store.load_board(board, "loo")
+
+    edit(lambda e, o: e.update(status="verified"), "'verified' without a verification record")
+    edit(lambda e, o: e["score"].update(mean=0.99), "score/mean: stored 0.99 is not the recomputed")
+    edit(lambda e, o: e.update(rank=2), "rank: stored 2, but the ranking rules give 1")
+    edit(lambda e, o: e.update(standing={"ranked": False, "reasons": ["x"]}), "standing: stored")
+    reported = next(e for e in json.loads(pristine)["entries"] if e["status"] == "reported")
+    edit(lambda e, o: next(x for x in o["entries"] if x["entry_id"] == reported["entry_id"]).update(rank=1),
+         "rank: stored 1, but the ranking rules give null")  # fmt: skip
+    edit(lambda e, o: e["seeds"][0]["per_robot"]["wolfgang"].update(successes=99, success_rate=0.99),
+         "summary/wolfgang/mean: 0.6 is not the mean")  # fmt: skip
+    edit(lambda e, o: o.update(schema_version=1), "getup-bench leaderboard migrate")
+    path.write_text("[" * 10_000 + "]" * 10_000)
+    with pytest.raises(store.LeaderboardError, match="nested too deeply"):
+        store.load_board(board, "loo")
 
 
 # --- verify -----------------------------------------------------------------------------------
@@ -278,12 +379,19 @@ def _fake_evaluator(rate_for):
     return evaluate
 
 
+def _policies(folder: Path, seeds: int) -> Path:
+    folder.mkdir(exist_ok=True)
+    for i in range(seeds):
+        tiny_onnx(folder / f"seed{i}.onnx")
+    return folder
+
+
 def test_verify_round_trip(board, tmp_path, monkeypatch, capsys):
     res = make_result(tmp_path / "r.json", rates=(0.5, 0.62))
-    policy = tiny_onnx(tmp_path / "seed1.onnx")
-    sub = submit(res, board, name="me", policy_path=policy, render=False)
+    sub = submit(res, board, name="me", policies_dir=_policies(tmp_path / "run", 2), render=False)
     _, entry = store.find_entry(board, sub.entry_id)
-    assert entry["policy"]["seed"] == 1 and (board / entry["policy"]["file"]).exists()
+    assert [p["seed"] for p in entry["policies"]] == [0, 1]
+    assert all((board / p["file"]).exists() for p in entry["policies"])
 
     monkeypatch.setattr(wiring, "evaluate_policy", _fake_evaluator(lambda r: 0.05))
     assert main(["verify", sub.entry_id[:10], "--leaderboards", str(board), "--no-render"]) == 1
@@ -291,11 +399,23 @@ def test_verify_round_trip(board, tmp_path, monkeypatch, capsys):
     _, entry = store.find_entry(board, sub.entry_id)
     assert entry["status"] == "submitted" and entry["verification"]["passed"] is False
 
-    monkeypatch.setattr(wiring, "evaluate_policy", _fake_evaluator(lambda r: 0.58))  # claimed 0.62: in CI
+    monkeypatch.setattr(wiring, "evaluate_policy", _fake_evaluator(lambda r: 0.58))  # 0.5, 0.62: in the CIs
     assert main(["verify", sub.entry_id, "--leaderboards", str(board), "--no-render"]) == 0
+    out = capsys.readouterr().out
+    assert "seed 0" in out and "seed 1" in out
     _, entry = store.find_entry(board, sub.entry_id)
-    assert entry["status"] == "verified" and entry["verification"]["per_robot"]["wolfgang"]["ok"]
+    assert entry["status"] == "verified" and [s["ok"] for s in entry["verification"]["seeds"]] == [True, True]
     assert entry["entry_id"] == store.entry_id(entry)  # verification does not change the content hash
+
+
+def test_verified_needs_every_seed(board, tmp_path, monkeypatch, capsys):
+    res = make_result(tmp_path / "r.json", rates=(0.5, 0.62))
+    sub = submit(res, board, name="me", policy_path=tiny_onnx(tmp_path / "seed1.onnx"), render=False)
+    monkeypatch.setattr(wiring, "evaluate_policy", _fake_evaluator(lambda r: 0.6))
+    assert main(["verify", sub.entry_id, "--leaderboards", str(board), "--no-render"]) == 1
+    assert "seed 0 has no stored policy" in capsys.readouterr().out
+    _, entry = store.find_entry(board, sub.entry_id)
+    assert entry["status"] == "submitted" and entry["verification"]["seeds"][0]["ok"]
 
 
 def test_verify_refusals(board, tmp_path, capsys):
@@ -305,11 +425,11 @@ def test_verify_refusals(board, tmp_path, capsys):
     res = make_result(tmp_path / "r.json", rates=(0.3,))
     sub = submit(res, board, name="me", render=False)
     assert main(["verify", sub.entry_id, "--leaderboards", str(board)]) == 2
-    assert "without an ONNX policy" in capsys.readouterr().err
+    assert "without ONNX policies" in capsys.readouterr().err
     res = make_result(tmp_path / "r2.json", rates=(0.4,))
     sub = submit(res, board, name="me", policy_path=tiny_onnx(tmp_path / "p.onnx"), render=False)
     _, entry = store.find_entry(board, sub.entry_id)
-    (board / entry["policy"]["file"]).write_bytes(
+    (board / entry["policies"][0]["file"]).write_bytes(
         tiny_onnx(tmp_path / "q.onnx", out_dim=5).read_bytes() + b"x"
     )
     assert main(["verify", sub.entry_id, "--leaderboards", str(board)]) == 2
@@ -325,7 +445,8 @@ def test_render_shows_reported_rows(board, tmp_path, capsys):
     out = tmp_path / "site"
     assert main(["leaderboard", "render", "--leaderboards", str(board), "--out", str(out)]) == 0
     readme = (out / "README.md").read_text()
-    assert "| GetUp-LOO-Bez1-v0 | 1 |" in readme and "20.1" in readme and "12.1–34.1" in readme
+    assert "| GetUp-LOO-Bez1-v1 | — |" in readme and "20.1" in readme and "12.1–34.1" in readme
+    assert "Reported (publications" in readme[readme.index("## Leave-one-out") :]
     for name in ("loo_heatmap.png", "scaling.png", "specialist_vs_shared.png"):
         img = mpimg.imread(out / "plots" / name)
         assert img.shape[0] > 300 and img.shape[1] > 500
@@ -360,11 +481,12 @@ def _released_result(path: Path, sha: str, assets: str = "uhg") -> Path:
     return path
 
 
-def test_import_released_policy_row(board, tmp_path, capsys):
+def test_import_released_policy_row(board, tmp_path, capsys, monkeypatch):
     from getup_bench.leaderboard.paper import RELEASED_SUBMITTER
     from getup_bench.robots.assets import load_manifest
 
     sha = load_manifest()["files"]["crossq_live.onnx"]["sha256"]
+    monkeypatch.setattr(wiring, "bank_hash", lambda spec, robot: "ab" * 8)  # the official models are not installed
     before = snapshot(board)
     for bad, expect in ((_released_result(tmp_path / "other.json", "0" * 64), "not an evaluation of the released"),
                         (_released_result(tmp_path / "builtin.json", sha, "builtin"), "official models")):  # fmt: skip
@@ -399,3 +521,114 @@ def test_submitter_names_are_one_printable_line(board, tmp_path, capsys):
     store.board_path(board, "loo").write_text(json.dumps(obj))
     with pytest.raises(store.LeaderboardError):
         store.load_board(board, "loo")
+
+
+# --- the static site ----------------------------------------------------------------------------
+
+
+def _page(board: Path, tmp_path: Path, capsys) -> Path:
+    for i, (name, rate) in enumerate((("<script>alert(1)</script>", 0.5), ("b", 0.8), ("c", 0.2))):
+        res = make_result(tmp_path / f"r{i}.json", rates=(rate,) * (5 - i))  # ranked and provisional
+        assert main(["submit", str(res), "--name", name, "--leaderboards", str(board), "--no-render"]) == 0
+    assert main(["leaderboard", "render", "--leaderboards", str(board), "--out", str(tmp_path / "site")]) == 0
+    capsys.readouterr()
+    return tmp_path / "site" / "index.html"
+
+
+def test_site_is_self_contained_escaped_and_complete(board, tmp_path, capsys):
+    import base64
+    import io
+    from html.parser import HTMLParser
+
+    import matplotlib.image as mpimg
+
+    class Parse(HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.tables, self.rows, self.imgs, self.scripts, self.refs = 0, 0, [], 0, []
+
+        def handle_starttag(self, tag, attrs):
+            a = dict(attrs)
+            self.tables += tag == "table"
+            self.rows += tag == "tr"
+            self.scripts += tag == "script"
+            if tag == "img":
+                self.imgs.append(a["src"])
+            self.refs += [v for k, v in attrs if k in ("href",) or (k == "src" and not v.startswith("data:"))]
+
+    html = _page(board, tmp_path, capsys).read_text()
+    p = Parse()
+    p.feed(html)
+    assert "<script>alert(1)</script>" not in html and "&lt;script&gt;alert(1)&lt;/script&gt;" in html
+    assert p.scripts == 1 and not p.refs  # one inline script, nothing loaded from elsewhere
+    boards = store.load_all(board)
+    n = sum(len(b["entries"]) for b in boards.values())
+    sections = sum(bool(part) for b in boards.values() for part in tables.sections(b["entries"]))
+    assert p.tables == sections and p.rows == n + sections  # one header row per table
+    assert len(p.imgs) == 3
+    for src in p.imgs:
+        img = mpimg.imread(io.BytesIO(base64.b64decode(src.split(",", 1)[1])), format="png")
+        assert img[..., :3].std() > 0.1  # not blank
+    assert 'data-sort="' in html and "per-seed %" in html and "provisional" in html
+
+
+def _chromium():
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        pytest.skip("headless-browser test needs playwright (pip install playwright && playwright install chromium)")
+    pw = sync_playwright().start()
+    try:
+        return pw, pw.chromium.launch()
+    except Exception as exc:  # browser binary not installed
+        pw.stop()
+        pytest.skip(f"no headless Chromium ({str(exc).splitlines()[0]}); run `playwright install chromium`")
+
+
+@pytest.mark.slow
+def test_site_renders_and_sorts_in_headless_chromium(board, tmp_path, capsys):
+    page_path = _page(board, tmp_path, capsys)
+    pw, browser = _chromium()
+    try:
+        page = browser.new_page(viewport={"width": 1400, "height": 900})
+        page.goto(page_path.as_uri())
+        shot = page.screenshot(full_page=True)
+        import io
+
+        import matplotlib.image as mpimg
+
+        assert mpimg.imread(io.BytesIO(shot), format="png")[..., :3].std() > 0.05  # not blank
+        table = page.locator("h2:has-text('Leave-one-out') + h3 + table")  # the measured LOO entries
+        header = table.locator("th", has_text="mean %")
+        header.click()
+        col = [float(x) for x in table.locator("td.num:nth-child(7)").evaluate_all("t => t.map(e => e.dataset.sort)")]
+        assert col == sorted(col)
+        header.click()
+        col = [float(x) for x in table.locator("td.num:nth-child(7)").evaluate_all("t => t.map(e => e.dataset.sort)")]
+        assert col == sorted(col, reverse=True)
+    finally:
+        browser.close()
+        pw.stop()
+
+
+# --- the zoo ------------------------------------------------------------------------------------
+
+
+def test_zoo_lists_and_evaluates_stored_policies(board, tmp_path, capsys):
+    res = make_result(tmp_path / "r.json", rates=(0.5, 0.62))
+    sub = submit(res, board, name="me", policies_dir=_policies(tmp_path / "run", 2), render=False)
+    assert main(["zoo", "--leaderboards", str(board)]) == 0
+    out = capsys.readouterr().out
+    assert f"zoo:{sub.entry_id[:8]}" in out and "s0, s1" in out and "s1: 62" in out
+    from getup_bench.leaderboard import zoo
+
+    assert zoo.resolve(f"zoo:{sub.entry_id[:8]}", board).seed == 1  # the best stored seed
+    argv = ["eval", "--policy", f"zoo:{sub.entry_id[:8]}:s0", "--leaderboards", str(board), "--eval-episodes", "1",
+            "--out", str(tmp_path / "ev.json")]  # fmt: skip
+    assert main(argv) == 0
+    ev = json.loads((tmp_path / "ev.json").read_text())
+    assert ev["task"]["id"] == TASK and ev["seeds"][0]["seed"] == 0
+    for ref, expect in ((f"zoo:{sub.entry_id[:8]}:s7", "no stored policy for seed 7"), ("zoo:xyz", "zoo:<entry id>"),
+                        ("zoo:ffffffff", "no entry")):  # fmt: skip
+        assert main(["eval", "--policy", ref, "--leaderboards", str(board)]) == 2
+        assert expect in capsys.readouterr().err

@@ -86,7 +86,8 @@ def test_round_trip(tmp_path):
 def _errors(obj) -> str:
     with pytest.raises(R.ResultError) as exc:
         R.validate_result(obj)
-    return str(exc.value)
+    assert "\n" not in str(exc.value)  # one line; every problem is in .problems
+    return "\n".join(exc.value.problems)
 
 
 def test_schema_errors_name_paths():
@@ -134,7 +135,7 @@ def test_consistency_errors():
     spec = TaskSpec(id="GetUp-Bez1-v0", family="specialist", train_robots=("bez1",), eval_robots=("bez1",))
     bad = R.new_result(spec, agent="zero", banks={"bez1": BANKS["bez1"]}, git_commit=None)
     R.add_seed(bad, 0, _per_robot(1))
-    with pytest.raises(R.ResultError, match="'bez2' is not an evaluation robot"):
+    with pytest.raises(R.ResultError, match="is not an evaluation robot of GetUp-Bez1-v0"):
         R.finalize(bad)
 
 

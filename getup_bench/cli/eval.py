@@ -19,12 +19,26 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from getup_bench.robots.robot import RobotModelError
     from getup_bench.tasks.registry import UnknownTaskError
 
+    policy, task = args.policy, args.task
+    if policy.startswith("zoo:"):
+        from getup_bench.leaderboard import store, zoo
+
+        try:
+            z = zoo.resolve(policy, args.leaderboards)
+        except store.LeaderboardError as exc:
+            raise CliError(str(exc)) from None
+        policy, task = str(z.path), task or z.entry["task"]["id"]
+        args.seed = z.seed if args.seed is None else args.seed
+        args.assets = args.assets or z.entry["task"]["assets"]
+        print(f"{args.policy}: seed {z.seed} of entry {z.entry['entry_id']} ({z.entry['task']['id']})", file=sys.stderr)
+    if task is None:
+        raise CliError("--task is required (it defaults to the entry's task only for zoo: policies)")
     try:
         result = evaluate_file(
-            args.policy,
-            args.task,
+            policy,
+            task,
             action_scale=args.action_scale,
-            seed=args.seed,
+            seed=args.seed or 0,
             episodes=args.eval_episodes,
             video=Path(args.video) if args.video else None,
             out=Path(args.out) if args.out else None,
@@ -55,10 +69,12 @@ def register(sub) -> None:
     p.add_argument(
         "--policy",
         required=True,
-        help="ONNX file: input [N, 27] float32, output [N, 5] actions; uhg:crossq_live.onnx is the "
-        "authors' released policy from the installed official assets (with --action-scale 6.2832)",
+        help="ONNX file: input [N, 27] float32, output [N, 5] actions; zoo:<entry>[:s<seed>] is a policy "
+        "stored with a leaderboard entry (`getup-bench zoo`); uhg:crossq_live.onnx is the authors' released "
+        "policy from the installed official assets (with --action-scale 6.2832)",
     )
-    p.add_argument("--task", required=True, help="task id, e.g. GetUp-LOO-Wolfgang-v1")
+    p.add_argument("--task", help="task id, e.g. GetUp-LOO-Wolfgang-v1 (zoo: policies default to their entry's)")
+    p.add_argument("--leaderboards", help="zoo: the leaderboard folder (default: the repository's leaderboards/)")
     p.add_argument("--assets", help="asset set: builtin (default) or uhg, the official models")
     p.add_argument(
         "--action-scale",
@@ -66,7 +82,7 @@ def register(sub) -> None:
         default=1.0,
         help="multiply the outputs by S (2*pi = 6.2832 for SB3/SBX exports that emit tanh actions in [-1, 1])",
     )
-    p.add_argument("--seed", type=int, default=0, help="training seed of the policy, recorded in the result")
+    p.add_argument("--seed", type=int, help="training seed of the policy, recorded in the result (default 0)")
     p.add_argument("--video", help="also render a few evaluation episodes to this mp4")
     p.add_argument("--out", help="write the result JSON here")
     p.add_argument("--eval-episodes", type=_positive, help=argparse.SUPPRESS)  # quick tests only

@@ -24,6 +24,14 @@ def run(args: argparse.Namespace) -> int:
             counts = import_paper(directory, args.paper)
             render_all(directory, out=args.out, source=args.source)
             print(", ".join(f"{f}: {n} reported" for f, n in counts.items()) + f" (in {directory})")
+        elif args.target == "migrate":
+            from getup_bench.leaderboard.migrate import migrate
+            from getup_bench.leaderboard.render import render_all
+
+            counts = migrate(directory)
+            if counts:
+                render_all(directory, out=args.out, source=args.source)
+            print(", ".join(f"{f}: {n} entries" for f, n in counts.items()) or "nothing to migrate")
         elif args.target == "import-released":
             from getup_bench.leaderboard.paper import import_released
             from getup_bench.leaderboard.render import render_all
@@ -50,7 +58,7 @@ def register(sub) -> None:
         "and plots; `leaderboard import-paper` regenerates the paper's reported rows.",
     )
     p.add_argument("target", nargs="?", help="task id, family (specialist|loo|scale|all|procedural), "
-                   "or the action `render` / `import-paper` / `import-released`")  # fmt: skip
+                   "or the action `render` / `import-paper` / `import-released` / `migrate`")  # fmt: skip
     p.add_argument("--format", choices=["text", "markdown", "json"], default="text")
     p.add_argument("--leaderboards", help="leaderboard folder (default: the repository's leaderboards/)")
     p.add_argument(

@@ -16,11 +16,12 @@ def run(args: argparse.Namespace) -> int:
     try:
         sub = submit(
             args.result, directory, name=args.name or getpass.getuser(), url=args.url, policy_path=args.policy,
-            policy_seed=args.policy_seed, render=not args.no_render,
+            policy_seed=args.policy_seed, policies_dir=args.policies, render=not args.no_render,
         )  # fmt: skip
     except (SubmissionError, store.LeaderboardError) as exc:
         raise CliError(f"submission refused: {exc}") from None
-    print(f"submitted {sub.entry_id} to {sub.board} ({sub.task}, rank {sub.rank})")
+    where = f"rank {sub.rank}" if sub.rank else "provisional: " + "; ".join(sub.standing["reasons"])
+    print(f"submitted {sub.entry_id} to {sub.board} ({sub.task}, {where})")
     return 0
 
 
@@ -29,7 +30,9 @@ def register(sub) -> None:
     p.add_argument("result", help="result JSON (from `getup-bench run`)")
     p.add_argument("--name", help="submitter name (default: your user name)")
     p.add_argument("--url", help="http(s) link to the method / code")
-    p.add_argument("--policy", help="ONNX policy ([N,27] float32 -> [N,5]) so the entry can be verified")
+    p.add_argument("--policies", metavar="RUN_DIR",
+                   help="the run folder: every seed's ONNX policy (seed-K/policy.onnx), so all seeds can be verified")
+    p.add_argument("--policy", help="one seed's ONNX policy ([N,27] float32 -> [N,5])")
     p.add_argument("--policy-seed", type=int, help="which seed of the result the ONNX policy is")
     p.add_argument("--leaderboards", help="leaderboard folder (default: the repository's leaderboards/)")
     p.add_argument("--no-render", action="store_true", help="do not regenerate README.md and plots")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 try:
     from getup_bench.tasks.registry import ROBOT_TOKENS, ROBOTS
 except ImportError:  # the registry is optional for reading leaderboards
@@ -13,7 +15,8 @@ except ImportError:  # the registry is optional for reading leaderboards
 
 SCALING_TARGETS = ("wolfgang", "sigmaban")
 SCALING_KEYS = ("k1", "k2", "k3", "k4", "k5", "k6")
-SHARED_TASK = "GetUp-LOO-Wolfgang-v0"  # the paper's "best shared policy" (trained without Wolfgang)
+SHARED_TASK = "GetUp-LOO-Wolfgang"  # the paper's "best shared policy" (trained without Wolfgang)
+_VERSION = re.compile(r"-v[0-9]+$")
 
 
 def token(robot: str) -> str:
@@ -24,13 +27,28 @@ def robot_from_token(tok: str) -> str | None:
     return {v: k for k, v in ROBOT_TOKENS.items()}.get(tok)
 
 
-def specialist_task(robot: str) -> str:
-    return f"GetUp-{token(robot)}-v0"
+def base_id(task_id: str) -> str:
+    """The task id without its version suffix (``GetUp-LOO-Wolfgang-v1`` -> ``GetUp-LOO-Wolfgang``)."""
+    return _VERSION.sub("", task_id)
 
 
-def loo_task(robot: str) -> str:
-    return f"GetUp-LOO-{token(robot)}-v0"
+def version_of(task_id: str) -> str | None:
+    m = _VERSION.search(task_id)
+    return m.group(0)[1:] if m else None
 
 
-def scale_task(target: str, key: str) -> str:
-    return f"GetUp-Scale-{token(target)}-{key}-v0"
+def _versioned(base: str, version: str | None) -> str:
+    return base if version is None else f"{base}-{version}"
+
+
+def specialist_task(robot: str, version: str | None = None) -> str:
+    """``GetUp-<Robot>-<version>`` (no version: the base id the plots key on)."""
+    return _versioned(f"GetUp-{token(robot)}", version)
+
+
+def loo_task(robot: str, version: str | None = None) -> str:
+    return _versioned(f"GetUp-LOO-{token(robot)}", version)
+
+
+def scale_task(target: str, key: str, version: str | None = None) -> str:
+    return _versioned(f"GetUp-Scale-{token(target)}-{key}", version)

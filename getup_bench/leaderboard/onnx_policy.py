@@ -91,5 +91,37 @@ def load_policy(data: bytes) -> Callable[[np.ndarray], np.ndarray]:
     return policy
 
 
+PROBE_STEPS = 20
+
+
+def probe(data: bytes, spec) -> Callable[[np.ndarray], np.ndarray]:
+    """The policy of ``data`` after the probe ``submit`` and ``verify`` both run: the interface
+    checks, then :data:`PROBE_STEPS` steps from evaluation states of every evaluation robot of
+    ``spec``, whose actions must be finite and of shape [N, 5]."""
+    from getup_bench.tasks.envs import GetUpVectorEnv
+
+    policy = load_policy(data)
+    env = GetUpVectorEnv(spec, num_envs=4 * len(spec.eval_robots), split="eval", seed=0, progress=False)
+    try:
+        obs, _ = env.reset(seed=0)
+        for step in range(PROBE_STEPS):
+            obs = np.asarray(obs, np.float32)
+            try:
+                act = np.asarray(policy(obs))
+            except Exception as exc:  # onnxruntime raises its own exception types
+                raise PolicyError(f"ONNX policy fails on evaluation states: {str(exc)[:300]}") from None
+            if act.shape != (obs.shape[0], ACT_DIM):
+                raise PolicyError(
+                    f"ONNX policy maps a [{obs.shape[0]}, {OBS_DIM}] batch of evaluation states to shape "
+                    f"{act.shape}; expected ({obs.shape[0]}, {ACT_DIM})"
+                )
+            if not np.isfinite(act).all():
+                raise PolicyError(f"ONNX policy outputs NaN or infinite actions on evaluation states (step {step})")
+            obs, *_ = env.step(act.astype(np.float64))
+    finally:
+        env.close()
+    return policy
+
+
 def sha256(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()

@@ -17,12 +17,12 @@ SUBMITTER = {
     "url": "https://github.com/utra-robosoccer/unified-humanoid-getup",
 }
 NOTE = (
-    "Reported by the paper and imported from its per-seed CSVs. These policies ran on the upstream "
-    "environment (its own observation/reward semantics, and evaluation states drawn from the training "
-    "cache rather than getup-bench's held-out fallen-state banks), so spec_hash and bank hashes are null. "
-    "A reference row: not directly comparable with submitted rows."
+    "Reported by the paper and imported from its per-seed CSVs. These policies ran in the upstream "
+    "environment, which task v1 reproduces step for step, but were evaluated on states drawn from the "
+    "upstream training cache rather than getup-bench's held-out fallen-state banks, so spec_hash and "
+    "bank hashes are null. A reference row, listed apart from measured entries."
 )
-# uhg-spec.md §12: SBX CrossQ hyperparameters of the paper runs.
+# The SBX CrossQ hyperparameters of the paper runs (the upstream rl_zoo3 configuration).
 PAPER_HYPERPARAMETERS: dict[str, Any] = {
     "algorithm": "SBX CrossQ via rl_zoo3",
     "n_timesteps": 600_000,
@@ -41,7 +41,6 @@ PAPER_HYPERPARAMETERS: dict[str, Any] = {
     "adam_b1": 0.5,
     "eval_episodes_per_robot": 100,
 }
-SEMANTICS = "uhg-upstream"
 ASSETS = "uhg"
 PAPER_KEYS = ("mean", "std", "sem", "ci95_bca", "welch_t_vs_specialist", "welch_p_vs_specialist",
               "welch_t_vs_wolfgang_specialist", "welch_p_vs_wolfgang_specialist")  # fmt: skip
@@ -60,8 +59,8 @@ RELEASED_NOTE = (
 )
 
 
-def default_paper_path() -> Path:
-    return Path(__file__).resolve().parents[3] / "shared" / "reference" / "paper-results.json"
+# The paper's task is v1: the released environment step for step (docs/task-v1.md).
+PAPER_VERSION = "v1"
 
 
 def _reported_result(task_id: str, cells: dict[str, dict[str, Any]], source: str) -> dict[str, Any]:
@@ -89,7 +88,7 @@ def _reported_result(task_id: str, cells: dict[str, dict[str, Any]], source: str
             "id": spec.id,
             "spec_hash": None,
             "family": spec.family,
-            "semantics": SEMANTICS,
+            "semantics": spec.semantics,
             "assets": ASSETS,
             "train_robots": list(spec.train_robots),
             "eval_robots": list(spec.eval_robots),
@@ -118,32 +117,33 @@ def _reported_result(task_id: str, cells: dict[str, dict[str, Any]], source: str
 
 def paper_results(paper: dict[str, Any]) -> list[dict[str, Any]]:
     """Every reported result: 7 specialists, 7 LOO rows, 2 x (6 scaling points + diverse-3)."""
-    src = "shared/reference/paper-results.json"
+    src = "paper-results.json"
     out = []
     for r in ROBOTS:
-        out.append(_reported_result(specialist_task(r), {r: paper["specialist"][r]},
+        out.append(_reported_result(specialist_task(r, PAPER_VERSION), {r: paper["specialist"][r]},
                                     f"{src}: specialist.{r} (analysis/special.csv)"))  # fmt: skip
     for held in ROBOTS:
-        out.append(_reported_result(loo_task(held), {t: paper["loo"][held][t] for t in ROBOTS},
+        out.append(_reported_result(loo_task(held, PAPER_VERSION), {t: paper["loo"][held][t] for t in ROBOTS},
                                     f"{src}: loo.{held} (analysis/loo.csv)"))  # fmt: skip
     for target, key, csv in (("wolfgang", "scaling_wolfgang_test", "s3_bb.csv"),
                              ("sigmaban", "scaling_sigmaban_test", "s3.csv")):  # fmt: skip
         curve = paper[key]
         columns = dict(zip(SCALING_KEYS, ("1", "2", "3", "5", "6", "7"), strict=True)) | {"Diverse3": "4"}
         for k, col in columns.items():
-            out.append(_reported_result(scale_task(target, k), {target: curve[col]},
+            out.append(_reported_result(scale_task(target, k, PAPER_VERSION), {target: curve[col]},
                                         f"{src}: {key}.{col} (analysis/{csv} column {col})"))  # fmt: skip
     return out
 
 
-def import_paper(directory: str | os.PathLike, paper_path: str | os.PathLike | None = None) -> dict[str, int]:
-    """Replace the ``reported`` entries of every leaderboard with the paper's; keep all others.
+def import_paper(directory: str | os.PathLike, paper_path: str | os.PathLike) -> dict[str, int]:
+    """Replace the paper's ``reported`` entries of every leaderboard with those of ``paper_path``
+    (the paper's per-seed results as JSON); keep all others.
 
     Returns the number of reported entries written per family file.
     """
-    path = Path(paper_path) if paper_path else default_paper_path()
-    if not path.exists():
-        raise store.LeaderboardError(f"paper results not found at {path}")
+    path = Path(paper_path)
+    if not path.is_file():
+        raise store.LeaderboardError(f"paper results not found at {path}; give the file with --paper PATH")
     entries = [
         store.make_entry(res, status="reported", submitter=SUBMITTER, submitted=None)
         for res in paper_results(json.loads(path.read_text()))
@@ -153,7 +153,7 @@ def import_paper(directory: str | os.PathLike, paper_path: str | os.PathLike | N
         for family in store.FAMILY_FILES:
             board = store.load_board(directory, family)
             mine = [e for e in entries if e["task"]["family"] == family]
-            board["entries"] = [e for e in board["entries"] if e["status"] != "reported"] + mine
+            board["entries"] = [e for e in board["entries"] if e["submitter"]["name"] != SUBMITTER["name"]] + mine
             store.save_board(directory, board)
             counts[family] = len(mine)
     return counts

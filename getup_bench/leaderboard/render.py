@@ -17,10 +17,12 @@ from getup_bench.leaderboard.naming import (
     SCALING_KEYS,
     SCALING_TARGETS,
     SHARED_TASK,
+    base_id,
     loo_task,
     scale_task,
     specialist_task,
     token,
+    version_of,
 )
 from getup_bench.results import result_schema, seed_rates
 
@@ -28,15 +30,23 @@ PLOTS = {"loo": "loo_heatmap.png", "scaling": "scaling.png", "shared": "speciali
 SOURCES = ("reported", "submitted", "verified", "any")
 
 
-def pick(entries: list[dict[str, Any]], source: str = "reported") -> dict[str, dict[str, Any]]:
-    """One entry per task id: the best-ranked one whose status matches ``source``."""
+def pick(entries: list[dict[str, Any]], source: str = "reported", version: str = "v1") -> dict[str, dict[str, Any]]:
+    """One entry per task of task version ``version`` (keyed by the id without its version): the
+    best one whose status matches ``source``."""
     if source not in SOURCES:
         raise ValueError(f"source must be one of {SOURCES}")
     out: dict[str, dict[str, Any]] = {}
-    for e in sorted(entries, key=lambda e: e["rank"]):
+    for e in sorted(entries, key=store.preference):
+        if version_of(e["task"]["id"]) != version:
+            continue
         if source in ("any", e["status"]) or (source == "submitted" and e["status"] == "verified"):
-            out.setdefault(e["task"]["id"], e)
+            out.setdefault(base_id(e["task"]["id"]), e)
     return out
+
+
+def _by_base(chosen: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """``chosen`` keyed by task ids without their version (what the plots look up)."""
+    return {base_id(k): v for k, v in chosen.items()}
 
 
 def _stat(entry: dict[str, Any] | None, robot: str) -> tuple[float, float, float]:
@@ -64,6 +74,7 @@ def plot_loo(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
     import matplotlib.pyplot as plt
     from matplotlib.patches import Rectangle
 
+    chosen = _by_base(chosen)
     n = len(ROBOTS)
     m = np.full((n, n), np.nan)
     fig, ax = plt.subplots(figsize=(7.6, 6.4))
@@ -101,6 +112,7 @@ def plot_scaling(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
     """Zero-shot success on the target vs number of training morphologies, with 95 % CI bands."""
     import matplotlib.pyplot as plt
 
+    chosen = _by_base(chosen)
     fig, axes = plt.subplots(1, len(SCALING_TARGETS), figsize=(11, 4.2), sharey=True)
     for ax, target in zip(axes, SCALING_TARGETS, strict=True):
         ks = np.arange(1, len(SCALING_KEYS) + 1)
@@ -135,6 +147,7 @@ def plot_shared(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
     """Per-robot specialist vs the shared (LOO-Wolfgang) policy with 95 % CIs; * p<0.05."""
     import matplotlib.pyplot as plt
 
+    chosen = _by_base(chosen)
     fig, ax = plt.subplots(figsize=(9, 4.2))
     x = np.arange(len(ROBOTS))
     shared = chosen.get(SHARED_TASK)
@@ -163,12 +176,15 @@ def plot_shared(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
     return data
 
 
-def render_plots(entries: list[dict[str, Any]], out: Path, source: str = "reported") -> dict[str, Path]:
+def render_plots(
+    entries: list[dict[str, Any]], out: Path, source: str = "reported", version: str = "v1"
+) -> dict[str, Path]:
     import matplotlib
 
     matplotlib.use("Agg")
-    chosen = pick(entries, source)
+    chosen = pick(entries, source, version)
     title = {"reported": "Paper (reported)", "any": "Best entries"}.get(source, f"{source.title()} entries")
+    title += f", task {version}"
     paths = {}
     for key, fn in (("loo", plot_loo), ("scaling", plot_scaling), ("shared", plot_shared)):
         paths[key] = _write_if_changed(out / "plots" / PLOTS[key], fn(chosen, title))
@@ -204,10 +220,13 @@ def readme(boards: dict[str, dict[str, Any]], source: str) -> str:
         "  specialist entry of that robot with the same environment semantics (`*` = p < 0.05, no correction).",
         "  For the scaling curves the paper compared against the Wolfgang specialist throughout; here each",
         "  target is compared with its own specialist.",
-        "* *status*: `reported` = imported from the paper (ran on the upstream environment: different",
-        "  semantics and fallen-state banks, null hashes; reference rows, not comparable 1:1);",
-        "  `submitted` = `getup-bench submit` checked task/spec/bank hashes; `verified` = its ONNX policy",
-        "  was re-evaluated by `getup-bench verify` and reproduced the claimed rates.",
+        "* *status*: `reported` = numbers from a publication (listed apart, never ranked against measured",
+        "  entries); `submitted` = `getup-bench submit` checked the task, spec and pinned bank hashes and",
+        "  probed the ONNX policies; `verified` = `getup-bench verify` re-evaluated every seed's policy and",
+        "  each reproduced its claimed rates.",
+        f"* *#*: rank among entries that meet the ranking rules (at least {store.MIN_RANKED_SEEDS} seeds, every state",
+        "  of every evaluation bank, the pinned banks); others are *provisional* with the reasons shown.",
+        "  *budget*: median env steps and wall time per seed, and the hardware. Rules: docs/submitting.md.",
         "",
         f"## Plots ({source} entries)",
         "",
@@ -220,10 +239,15 @@ def readme(boards: dict[str, dict[str, Any]], source: str) -> str:
     ]
     for family, board in boards.items():
         parts += [f"## {FAMILY_TITLES[family]}", ""]
-        if board["entries"]:
-            parts.append(tables.format_rows(tables.rows_for(board["entries"], specialists), "markdown"))
+        measured, reported = tables.sections(board["entries"])
+        if measured:
+            parts += ["Measured (ranked, then provisional):", ""]
+            parts.append(tables.format_rows(tables.rows_for(measured, specialists), "markdown"))
         else:
-            parts.append("No entries yet.")
+            parts.append("No measured entries yet.")
+        if reported:
+            parts += ["", "Reported (publications; not ranked against measured entries):", ""]
+            parts.append(tables.format_rows(tables.rows_for(reported, specialists), "markdown"))
         parts.append("")
     return "\n".join(parts)
 
@@ -231,8 +255,11 @@ def readme(boards: dict[str, dict[str, Any]], source: str) -> str:
 def render_all(
     directory: str | os.PathLike, out: str | os.PathLike | None = None, source: str = "reported"
 ) -> dict:
-    """Write README.md, plots/*.png and schema/*.json for the leaderboards in ``directory`` to ``out``."""
+    """Write README.md, index.html (the self-contained page), plots/*.png and schema/*.json for the
+    leaderboards in ``directory`` to ``out``."""
     import json
+
+    from getup_bench.leaderboard.site import render_html
 
     directory = Path(directory)
     out = Path(out) if out else directory
@@ -241,6 +268,7 @@ def render_all(
     paths = render_plots(entries, out, source)
     atomic_write_text(out / "README.md", readme(boards, source))
     paths["readme"] = out / "README.md"
+    paths["html"] = _write_if_changed(out / "index.html", render_html(boards, paths, source).encode())
     for name, schema in (
         ("result.schema.json", result_schema()),
         ("leaderboard.schema.json", store.leaderboard_schema()),

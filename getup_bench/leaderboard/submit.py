@@ -14,7 +14,7 @@ from typing import Any
 from getup_bench._io import atomic_write_bytes
 from getup_bench.leaderboard import onnx_policy, store
 from getup_bench.results import MAX_RESULT_BYTES, ResultError, parse_result_bytes, summarize_result, wiring
-from getup_bench.results.core import now_iso, read_capped
+from getup_bench.results.core import first_problem, now_iso, read_capped
 
 
 class SubmissionError(ValueError):
@@ -26,12 +26,14 @@ class Submission:
     entry_id: str
     family: str
     task: str
-    rank: int
+    rank: int | None
     board: Path
+    standing: dict[str, Any]
 
 
 def check_against_installed(result: dict[str, Any]) -> None:
-    """Task id, task spec hash and every evaluation bank hash must match this getup-bench."""
+    """Task id, spec hash, family, robots and every evaluation bank hash must be this getup-bench's:
+    nothing about the task is taken from the result on trust."""
     task = result["task"]
     try:
         spec = wiring.get_task_spec(task["id"], assets=task["assets"])
@@ -42,10 +44,9 @@ def check_against_installed(result: dict[str, Any]) -> None:
             f"task spec hash mismatch for {task['id']}: the result has {task['spec_hash']}, this getup-bench "
             f"has {spec.hash} (the result was produced by a different task definition or version)"
         )
-    if spec.family != task["family"]:
-        raise SubmissionError(
-            f"task family mismatch: result says {task['family']!r}, installed {spec.family!r}"
-        )
+    errors = store.task_errors(task)
+    if errors:
+        raise SubmissionError(f"{errors[0]} (the task block must be the installed spec's)")
     robots = sorted({r for s in result["seeds"] for r in s["per_robot"]})
     for robot in robots:
         claimed = result["banks"].get(robot)
@@ -69,7 +70,7 @@ def _normalized(result: dict[str, Any]) -> dict[str, Any]:
     return result
 
 
-def _policy_seed(result: dict[str, Any], policy: Path, seed: int | None) -> int | None:
+def _policy_seed(result: dict[str, Any], policy: Path, seed: int | None) -> int:
     seeds = [s["seed"] for s in result["seeds"]]
     if seed is not None:
         if seed not in seeds:
@@ -81,8 +82,41 @@ def _policy_seed(result: dict[str, Any], policy: Path, seed: int | None) -> int 
     if len(named) == 1:
         return named[0]
     raise SubmissionError(
-        f"the result has {len(seeds)} seeds; say which one {policy.name} is with --policy-seed"
+        f"the result has {len(seeds)} seeds; say which one {policy.name} is with --policy-seed, "
+        "or give the run folder with --policies"
     )
+
+
+def policy_files(
+    result: dict[str, Any],
+    policy_path: str | os.PathLike | None = None,
+    policy_seed: int | None = None,
+    policies_dir: str | os.PathLike | None = None,
+) -> dict[int, Path]:
+    """``{seed: ONNX file}``: one ``--policy`` (its seed named or implied), or every seed's
+    ``policy_path`` under ``--policies DIR`` (a run folder)."""
+    if policy_path is not None and policies_dir is not None:
+        raise SubmissionError("give --policy FILE (one seed) or --policies DIR (every seed), not both")
+    if policy_path is not None:
+        return {_policy_seed(result, Path(policy_path), policy_seed): Path(policy_path)}
+    if policies_dir is None:
+        return {}
+    root = Path(policies_dir)
+    if not root.is_dir():
+        raise SubmissionError(f"--policies {root}: not a folder (give the run folder holding seed-K/policy.onnx)")
+    files, missing = {}, []
+    for s in result["seeds"]:
+        rel = s.get("policy_path") or f"seed-{s['seed']}/policy.onnx"
+        path = (root / rel).resolve()
+        if root.resolve() not in path.parents:
+            raise SubmissionError(f"seeds: policy_path {rel!r} points outside {root}")
+        if path.is_file():
+            files[s["seed"]] = path
+        else:
+            missing.append(f"seed {s['seed']} ({rel})")
+    if missing:
+        raise SubmissionError(f"--policies {root}: no ONNX policy for {', '.join(missing)}")
+    return files
 
 
 def prepare(
@@ -90,10 +124,12 @@ def prepare(
     *,
     policy_path: str | os.PathLike | None = None,
     policy_seed: int | None = None,
+    policies_dir: str | os.PathLike | None = None,
     max_result_bytes: int = MAX_RESULT_BYTES,
     max_onnx_bytes: int = onnx_policy.MAX_ONNX_BYTES,
-) -> tuple[dict[str, Any], bytes | None, int | None]:
-    """All checks that need no lock: size, JSON, schema, hashes, summary, ONNX interface."""
+) -> tuple[dict[str, Any], dict[int, bytes]]:
+    """All checks that need no lock: size, JSON, schema, task, hashes, summary, every ONNX policy
+    (the same probe as ``verify``: interface, then finite actions on evaluation states)."""
     try:
         data = read_capped(result_path, max_result_bytes, "result file")
         result = parse_result_bytes(data, source=str(result_path))
@@ -108,15 +144,28 @@ def prepare(
             raise SubmissionError(f"{key}: leaderboard fields are set by submit, not by the result")
     check_against_installed(result)
     _normalized(result)
-    onnx_data, seed = None, None
-    if policy_path is not None:
+    onnx: dict[int, bytes] = {}
+    files = policy_files(result, policy_path, policy_seed, policies_dir)
+    spec = wiring.get_task_spec(result["task"]["id"], assets=result["task"]["assets"]) if files else None
+    for seed, path in files.items():
         try:
-            onnx_data = onnx_policy.read_onnx_bytes(policy_path, max_onnx_bytes)
-            onnx_policy.check_onnx(onnx_data)
+            blob = onnx_policy.read_onnx_bytes(path, max_onnx_bytes)
+            onnx_policy.probe(blob, spec)
         except onnx_policy.PolicyError as exc:
-            raise SubmissionError(str(exc)) from None
-        seed = _policy_seed(result, Path(policy_path), policy_seed)
-    return result, onnx_data, seed
+            raise SubmissionError(f"seed {seed}: {path}: {exc}") from None
+        onnx[seed] = blob
+    return result, onnx
+
+
+def check_text(name: str, url: str | None) -> None:
+    if url is not None and not (
+        url.startswith(("http://", "https://")) and len(url) <= 500 and url.isprintable() and " " not in url
+    ):
+        raise SubmissionError(f"--url must be an http(s) URL of at most 500 characters, got {url[:80]!r}")
+    if not name.strip() or len(name) > 200:
+        raise SubmissionError("--name must be 1-200 characters")
+    if not name.isprintable():  # newlines, ESC sequences and other control characters
+        raise SubmissionError(f"--name must be one line of printable text, got {name[:80]!r}")
 
 
 def submit(
@@ -127,32 +176,26 @@ def submit(
     url: str | None = None,
     policy_path: str | os.PathLike | None = None,
     policy_seed: int | None = None,
+    policies_dir: str | os.PathLike | None = None,
     render: bool = True,
     max_result_bytes: int = MAX_RESULT_BYTES,
     max_onnx_bytes: int = onnx_policy.MAX_ONNX_BYTES,
 ) -> Submission:
     """Validate ``result_path`` and merge it into ``directory``'s leaderboard (status ``submitted``)."""
-    if url is not None and not (
-        url.startswith(("http://", "https://")) and len(url) <= 500 and " " not in url
-    ):
-        raise SubmissionError(f"--url must be an http(s) URL, got {url!r}")
-    if not name.strip() or len(name) > 200:
-        raise SubmissionError("--name must be 1-200 characters")
-    if not name.isprintable():  # newlines, ESC sequences and other control characters
-        raise SubmissionError(f"--name must be one line of printable text, got {name!r}")
-    result, onnx_data, seed = prepare(
-        result_path, policy_path=policy_path, policy_seed=policy_seed,
+    check_text(name, url)
+    result, onnx = prepare(
+        result_path, policy_path=policy_path, policy_seed=policy_seed, policies_dir=policies_dir,
         max_result_bytes=max_result_bytes, max_onnx_bytes=max_onnx_bytes,
     )  # fmt: skip
     directory = Path(directory)
     family = result["task"]["family"]
-    policy = None
-    if onnx_data is not None:
-        eid = store.entry_id(result)
-        policy = {"file": f"policies/{eid}.onnx", "sha256": onnx_policy.sha256(onnx_data),
-                  "bytes": len(onnx_data), "seed": seed}  # fmt: skip
+    eid = store.entry_id(result)
+    policies = [
+        {"file": store.policy_file(eid, seed), "sha256": onnx_policy.sha256(blob), "bytes": len(blob), "seed": seed}
+        for seed, blob in sorted(onnx.items())
+    ]
     entry = store.make_entry(result, status="submitted", submitter={"name": name.strip(), "url": url},
-                             submitted=now_iso(), policy=policy)  # fmt: skip
+                             submitted=now_iso(), policies=policies)  # fmt: skip
     with store.locked(directory):
         boards = store.load_all(directory)
         board = boards[family]
@@ -166,20 +209,18 @@ def submit(
         store.rerank(board)
         errors = store.board_errors(board)
         if errors:
-            raise SubmissionError(
-                "the merged leaderboard would be invalid:\n  - " + "\n  - ".join(errors[:20])
-            )
-        written: Path | None = None
-        if policy is not None and onnx_data is not None:
-            written = atomic_write_bytes(directory / policy["file"], onnx_data)
+            raise SubmissionError(first_problem("the merged leaderboard would be invalid", errors))
+        written: list[Path] = []
         try:
+            for p in policies:
+                written.append(atomic_write_bytes(directory / p["file"], onnx[p["seed"]]))
             path = store.save_board(directory, board)
         except BaseException:
-            if written is not None:
-                written.unlink(missing_ok=True)
+            for w in written:
+                w.unlink(missing_ok=True)
             raise
         if render:
             from getup_bench.leaderboard.render import render_all
 
             render_all(directory)
-    return Submission(entry["entry_id"], family, entry["task"]["id"], entry["rank"], path)
+    return Submission(entry["entry_id"], family, entry["task"]["id"], entry["rank"], path, entry["standing"])

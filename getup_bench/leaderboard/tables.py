@@ -8,7 +8,7 @@ from typing import Any
 
 from getup_bench.eval.stats import welch
 from getup_bench.leaderboard import store
-from getup_bench.leaderboard.naming import specialist_task, token
+from getup_bench.leaderboard.naming import specialist_task, token, version_of
 from getup_bench.results import seed_rates
 
 
@@ -17,9 +17,11 @@ class Row:
     """One ranked row of a task's table (rates are fractions)."""
 
     task: str
-    rank: int
+    rank: int | None  # None: provisional or reported (see ``standing``)
     entry_id: str
     status: str
+    standing: str  # "ranked", "provisional (reasons)" or "reported"
+    budget: str
     submitter: str
     agent: str
     metric: str
@@ -34,7 +36,7 @@ class Row:
 
 def specialist_reference(entry: dict[str, Any], robot: str, specialists: list[dict[str, Any]]) -> dict | None:
     """Top-ranked specialist entry for ``robot`` with the same semantics and assets as ``entry``."""
-    tid = specialist_task(robot)
+    tid = specialist_task(robot, version_of(entry["task"]["id"]))
     same = [
         s for s in specialists
         if s["task"]["id"] == tid
@@ -42,7 +44,7 @@ def specialist_reference(entry: dict[str, Any], robot: str, specialists: list[di
         and s["task"]["assets"] == entry["task"]["assets"]
         and s["entry_id"] != entry["entry_id"]
     ]  # fmt: skip
-    return min(same, key=lambda s: s["rank"]) if same else None
+    return min(same, key=store.preference) if same else None
 
 
 def p_vs_specialist(entry: dict[str, Any], robot: str, specialists: list[dict[str, Any]]) -> tuple:
@@ -63,6 +65,7 @@ def rows_for(entries: list[dict[str, Any]], specialists: list[dict[str, Any]]) -
         means = [v["mean"] for v in e["summary"].values()]
         rows.append(Row(
             task=e["task"]["id"], rank=e["rank"], entry_id=e["entry_id"], status=e["status"],
+            standing=standing_text(e), budget=budget(e),
             submitter=e["submitter"]["name"],
             agent=e["agent"]["name"] + (f" ({e['agent']['preset']})" if e["agent"]["preset"] else ""),
             metric=sc["metric"], robots=sc["robots"], mean=sc["mean"], ci95=sc["ci95"], n_seeds=sc["n_seeds"],
@@ -70,6 +73,34 @@ def rows_for(entries: list[dict[str, Any]], specialists: list[dict[str, Any]]) -
             p_vs_specialist=p, specialist_entry=ref,
         ))  # fmt: skip
     return rows
+
+
+def standing_text(e: dict[str, Any]) -> str:
+    if e["standing"]["ranked"]:
+        return "ranked"
+    if e["status"] == "reported":
+        return "reported"
+    return "provisional: " + "; ".join(e["standing"]["reasons"])
+
+
+def _steps(n: float) -> str:
+    return f"{n / 1e6:.3g}M" if n >= 1e6 else f"{n / 1e3:.3g}k" if n >= 1e3 else f"{n:.0f}"
+
+
+def budget(e: dict[str, Any]) -> str:
+    """Training budget per seed: median env steps and wall time, and the hardware it ran on."""
+    steps = sorted(s["env_steps"] for s in e["seeds"] if s["env_steps"])
+    wall = sorted(s["wall_time_s"] for s in e["seeds"] if s["wall_time_s"])
+    parts = []
+    if steps:
+        parts.append(f"{_steps(steps[len(steps) // 2])} steps")
+    if wall and steps:  # evaluation-only results record no training budget
+        parts.append(f"{wall[len(wall) // 2] / 60:.0f} min/seed")
+    if e["status"] != "reported":
+        cpu = (e["versions"].get("cpu") or "").split(" (")[0]
+        device = e.get("device") or "cpu"
+        parts.append(device if device != "cpu" or not cpu else f"cpu: {cpu}")
+    return ", ".join(parts) or "—"
 
 
 def select(directory, target: str | None = None) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
@@ -102,13 +133,14 @@ def _p(p: float | None) -> str:
 
 
 HEADER = ["task", "#", "entry", "status", "submitter", "agent", "ranked on", "mean %", "95% CI", "seeds",
-          "all robots %", "p vs specialist"]  # fmt: skip
+          "all robots %", "p vs specialist", "budget", "standing"]  # fmt: skip
 
 
 def _cells(r: Row) -> list[str]:
     on = f"{r.metric}: {', '.join(token(x) for x in r.robots)}" if len(r.robots) <= 2 else r.metric
-    return [r.task, str(r.rank), r.entry_id[:8], r.status, r.submitter, r.agent, on, _pct(r.mean), _ci(r.ci95),
-            str(r.n_seeds), _pct(r.all_robots_mean), _p(r.p_vs_specialist)]  # fmt: skip
+    rank = str(r.rank) if r.rank is not None else "—"
+    return [r.task, rank, r.entry_id[:8], r.status, r.submitter, r.agent, on, _pct(r.mean), _ci(r.ci95),
+            str(r.n_seeds), _pct(r.all_robots_mean), _p(r.p_vs_specialist), r.budget, r.standing]  # fmt: skip
 
 
 def format_rows(rows: list[Row], fmt: str = "text") -> str:
@@ -129,8 +161,22 @@ def format_rows(rows: list[Row], fmt: str = "text") -> str:
     return "\n".join(lines)
 
 
+def sections(entries: list[dict[str, Any]]) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """(measured entries: ranked then provisional, reported rows): never one ranking."""
+    return [e for e in entries if e["status"] != "reported"], [e for e in entries if e["status"] == "reported"]
+
+
 def table(directory, target: str | None = None, fmt: str = "text") -> str:
     entries, specialists = select(directory, target)
     if not entries:
         return "[]" if fmt == "json" else "(no entries)"
-    return format_rows(rows_for(entries, specialists), fmt)
+    if fmt == "json":
+        return format_rows(rows_for(entries, specialists), fmt)
+    measured, reported = sections(entries)
+    out = []
+    if measured:
+        out += ["Measured (ranked, then provisional):", format_rows(rows_for(measured, specialists), fmt)]
+    if reported:
+        out += [("\n" if out else "") + "Reported (publications; not ranked against measured entries):",
+                format_rows(rows_for(reported, specialists), fmt)]  # fmt: skip
+    return "\n".join(out)

@@ -35,7 +35,12 @@ _RATE_TOL = 1e-6
 
 
 class ResultError(ValueError):
-    """A result that is malformed, fails the schema, or is internally inconsistent."""
+    """A result that is malformed, fails the schema, or is internally inconsistent. The message is
+    one line (the first problem); ``problems`` lists every one."""
+
+    def __init__(self, message: str, problems: list[str] | None = None):
+        super().__init__(message)
+        self.problems = problems or [message]
 
 
 @functools.cache
@@ -108,6 +113,12 @@ def consistency_errors(obj: Mapping[str, Any]) -> list[str]:
     return errors
 
 
+def first_problem(what: str, errors: list[str]) -> str:
+    """One line: ``what``, the first problem, and how many more there are."""
+    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+    return f"{what}: {errors[0]}{more}"
+
+
 def validate_result(obj: Any) -> None:
     """Raise :class:`ResultError` listing every problem (schema first, then consistency)."""
     if isinstance(obj, Mapping) and "schema_version" in obj and obj["schema_version"] != SCHEMA_VERSION:
@@ -120,8 +131,7 @@ def validate_result(obj: Any) -> None:
     if not errors:
         errors = consistency_errors(obj)
     if errors:
-        shown = errors[:25] + ([f"... and {len(errors) - 25} more"] if len(errors) > 25 else [])
-        raise ResultError("invalid result:\n  - " + "\n  - ".join(shown))
+        raise ResultError(first_problem("invalid result", errors), errors)
 
 
 def _nonfinite(obj: Any, path: str = "") -> list[tuple[str, float]]:
@@ -190,9 +200,21 @@ def task_block(spec: TaskSpec) -> dict[str, Any]:
     }
 
 
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo`` on Linux), else what ``platform`` knows."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown CPU"
+
+
 def collect_versions() -> dict[str, str | None]:
     """Versions of getup-bench, Python and the libraries that change results (no imports)."""
     out: dict[str, str | None] = {"python": platform.python_version(), "platform": platform.platform()}
+    out["cpu"] = f"{cpu_model()[:100]} ({os.cpu_count()} logical cores)"
     for key, dist in [
         ("getup_bench", "getup-bench"),
         ("mujoco", "mujoco"),
@@ -329,18 +351,42 @@ def finalize(result: dict[str, Any], seed: int = 0) -> dict[str, Any]:
     return result
 
 
-def parse_result_bytes(data: bytes, source: str = "result") -> dict[str, Any]:
-    """Parse and validate a result from bytes (clear errors for truncated or non-JSON input)."""
+MAX_JSON_DEPTH = 32
+
+
+def _depth(obj: Any) -> int:
+    """Nesting depth of a parsed JSON value (iterative, so hostile input cannot exhaust the stack)."""
+    deepest, stack = 0, [(obj, 1)]
+    while stack:
+        value, d = stack.pop()
+        if isinstance(value, dict | list):
+            deepest = max(deepest, d)
+            if d <= MAX_JSON_DEPTH:
+                stack.extend((v, d + 1) for v in (value.values() if isinstance(value, dict) else value))
+    return deepest
+
+
+def loads_json(data: bytes, source: str, error: type[Exception] = ValueError) -> Any:
+    """Parsed JSON of ``data``; ``error`` with one line naming ``source`` for non-UTF-8, invalid,
+    truncated or too deeply nested input."""
     try:
         obj = json.loads(data.decode("utf-8"))
     except UnicodeDecodeError as exc:
-        raise ResultError(f"{source}: not UTF-8 text ({exc})") from None
+        raise error(f"{source}: not UTF-8 text ({exc})") from None
     except json.JSONDecodeError as exc:
         at_end = exc.pos >= len(data.rstrip()) - 1 or exc.msg.startswith("Unterminated")
         hint = " (truncated file?)" if at_end else ""
-        raise ResultError(
-            f"{source}: not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}{hint}"
-        ) from None
+        raise error(f"{source}: not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}{hint}") from None
+    except RecursionError:
+        raise error(f"{source}: JSON nested too deeply (the limit is {MAX_JSON_DEPTH} levels)") from None
+    if _depth(obj) > MAX_JSON_DEPTH:
+        raise error(f"{source}: JSON nested too deeply (the limit is {MAX_JSON_DEPTH} levels)")
+    return obj
+
+
+def parse_result_bytes(data: bytes, source: str = "result") -> dict[str, Any]:
+    """Parse and validate a result from bytes (clear errors for truncated or non-JSON input)."""
+    obj = loads_json(data, source, ResultError)
     if not isinstance(obj, dict):
         raise ResultError(f"{source}: a result is a JSON object, got {type(obj).__name__}")
     validate_result(obj)
