@@ -21,6 +21,8 @@ def run(args: argparse.Namespace) -> int:
             from getup_bench.leaderboard.paper import import_paper
             from getup_bench.leaderboard.render import render_all
 
+            if not args.paper:
+                raise CliError("import-paper needs --paper PATH (the paper's per-seed results, paper-results.json)")
             counts = import_paper(directory, args.paper)
             render_all(directory, out=args.out, source=args.source)
             print(", ".join(f"{f}: {n} reported" for f, n in counts.items()) + f" (in {directory})")
@@ -66,6 +68,6 @@ def register(sub) -> None:
     )
     p.add_argument("--source", choices=["reported", "submitted", "verified", "any"], default="reported",
                    help="render: which entries the plots show (best-ranked per task)")  # fmt: skip
-    p.add_argument("--paper", help="import-paper: path of paper-results.json (default: ../shared/reference/)")
+    p.add_argument("--paper", help="import-paper: the paper's per-seed results (paper-results.json)")
     p.add_argument("--result", help="import-released: the eval result of uhg:crossq_live.onnx")
     p.set_defaults(func=run)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import datetime as _dt
-import json
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -16,24 +15,28 @@ from getup_bench.sweep.spec import RunKey
 
 
 def reported_rows() -> tuple[dict[str, dict[str, Any]], str]:
-    """The paper's rows by task id, from the leaderboards' ``reported`` entries, else from
-    paper-results.json; ``({}, why)`` when neither is available."""
+    """The paper's rows keyed by task id without its version (the paper's task is v1; a sweep of
+    another version is compared with it by family and robot), from the leaderboards' reported
+    entries; ``({}, why)`` when there are none."""
     try:
         from getup_bench.leaderboard import paper, store
+        from getup_bench.leaderboard.naming import base_id
     except ImportError as exc:
         return {}, f"leaderboard package unavailable ({exc})"
     try:
-        rows = {
-            e["task"]["id"]: e for e in store.all_entries(store.default_dir()) if e["status"] == "reported"
-        }
-    except (OSError, ValueError):
-        rows = {}
-    if rows:
-        return rows, f"reported entries of {store.default_dir()}"
-    path = paper.default_paper_path()
-    if not path.exists():
-        return {}, f"no reported leaderboard entries and no {path}"
-    return {r["task"]["id"]: r for r in paper.paper_results(json.loads(path.read_text()))}, str(path)
+        entries = store.all_entries(store.default_dir())
+    except (OSError, ValueError) as exc:
+        return {}, f"leaderboards unreadable ({exc})"
+    rows = {base_id(e["task"]["id"]): e for e in entries if e["submitter"]["name"] == paper.SUBMITTER["name"]}
+    if not rows:
+        return {}, f"no reported paper entries in {store.default_dir()}"
+    return rows, f"the paper's reported entries in {store.default_dir()}"
+
+
+def _base(task_id: str) -> str:
+    from getup_bench.leaderboard.naming import base_id
+
+    return base_id(task_id)
 
 
 def _primary(task: dict[str, Any]) -> list[str]:
@@ -61,7 +64,7 @@ def _results_table(
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for (task, agent, preset), res in sorted(results.items()):
-        ref = paper.get(task)
+        ref = paper.get(_base(task))
         cmp = {}
         if ref is not None:
             try:
