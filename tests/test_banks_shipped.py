@@ -102,3 +102,17 @@ def test_a_cached_bank_checks_its_recorded_hash(tmp_path, monkeypatch):
     path.write_bytes(b"not a bank")
     with pytest.raises(B.BankError, match="not a valid bank file"):
         B.load_or_build(robot, "eval", 5, 6)
+
+
+def test_standing_share_reweights_only_the_training_starts():
+    robot, b = robot_lib.builtin("sigmaban"), BankSpec()
+    bank = B.load_or_build(robot, "train", b.train_seed, b.train_size, b.train_generator)
+    share = B.standing_starts(robot, bank).mean()
+    assert 0.02 < share < 0.25  # the generator's near-standing branch plus lucky drops
+    more = B.with_standing_share(robot, bank, 0.3)
+    assert abs(B.standing_starts(robot, more).mean() - 0.3) < 0.01
+    assert more.generator == "fall-train-v1+standing0.3" and more.hash != bank.hash
+    fallen = ~B.standing_starts(robot, bank)
+    assert np.array_equal(more.qpos[: fallen.sum()], bank.qpos[fallen])  # every fallen start kept once
+    with pytest.raises(B.BankError, match=r"standing share must be in \[0, 1\)"):
+        B.with_standing_share(robot, bank, 1.0)

@@ -109,8 +109,11 @@ class OffPolicyPreset:
     learning_starts: int = 10_000
     train_freq: int = 1  # vec-env steps between updates
     gradient_steps: int = -1  # updates per train_freq; -1: one per collected transition (UTD 1)
+    n_steps: int = 1  # n-step TD targets (SB3's NStepReplayBuffer); 1: one-step
     ent_coef: str | float = "auto"
     checkpoint_every: int = 50_000  # transitions between checkpoints (model + replay buffer)
+    # share of training starts drawn from the bank's near-standing states (0: the task's bank as is)
+    standing_start_share: float = 0.0
 
     def kwargs(self) -> dict[str, Any]:
         return dict(
@@ -121,6 +124,7 @@ class OffPolicyPreset:
             learning_starts=self.learning_starts,
             train_freq=self.train_freq,
             gradient_steps=self.gradient_steps,
+            n_steps=self.n_steps,
             ent_coef=self.ent_coef,
             policy_kwargs={"net_arch": list(self.net_arch)},
         )
@@ -264,6 +268,19 @@ class _CheckpointCallback(BaseCallback):
         save_atomically(self.out_dir / CHECKPOINT, self.model.save)
 
 
+def _train_starts(spec: TaskSpec, p: OffPolicyPreset, train_bank_size: int | None) -> dict[str, Any]:
+    """GetUpVectorEnv keywords for the training start states: the task's banks, with the
+    near-standing share the preset asks for."""
+    if not p.standing_start_share:
+        return {"train_bank_size": train_bank_size}
+    from getup_bench.tasks.banks import with_standing_share
+    from getup_bench.tasks.envs import task_banks, task_robots
+
+    robots = task_robots(spec, "train")
+    banks = task_banks(spec, robots, "train", train_size=train_bank_size)
+    return {"robots": robots, "banks": [with_standing_share(r, b, p.standing_start_share) for r, b in zip(robots, banks, strict=True)]}
+
+
 # --- agents ----------------------------------------------------------------------------------
 class SB3Agent(Agent):
     """Common training loop of the SB3 off-policy agents (CPU physics; networks on ``device``)."""
@@ -292,7 +309,7 @@ class SB3Agent(Agent):
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         n = num_envs or p.num_envs
-        env = GetUpVectorEnv(spec, num_envs=n, seed=seed, train_bank_size=train_bank_size)
+        env = GetUpVectorEnv(spec, num_envs=n, seed=seed, **_train_starts(spec, p, train_bank_size))
         venv = VecMonitor(SB3VecEnv(env))
         torch_device = device or "cpu"
         ckpt = out / CHECKPOINT

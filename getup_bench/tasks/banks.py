@@ -330,6 +330,34 @@ def load_or_build(
     return bank
 
 
+def standing_starts(robot: Robot, bank: Bank) -> np.ndarray:
+    """Mask of the bank's states whose head already is in the success band (the near-standing
+    starts of the training generator, and lucky drops)."""
+    m, d = robot.model, mujoco.MjData(robot.model)
+    head, lf, rf = (mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n) for n in ("head", "left_foot", "right_foot"))
+    h = np.empty(len(bank))
+    for i, q in enumerate(bank.qpos):  # once per training run, 1k states
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        h[i] = d.site_xpos[head, 2] - 0.5 * (d.site_xpos[lf, 2] + d.site_xpos[rf, 2])
+    return sem.in_stand_band(sem.head_height(h, np.zeros_like(h)), robot.nominal_head_height)
+
+
+def with_standing_share(robot: Robot, bank: Bank, share: float) -> Bank:
+    """The bank with its near-standing starts repeated (or thinned) to ``share`` of the states: a
+    training-side start distribution, recorded by the agent that asks for it."""
+    if not 0.0 <= share < 1.0:
+        raise BankError(f"standing share must be in [0, 1), got {share}")
+    mask = standing_starts(robot, bank)
+    stand, fallen = np.flatnonzero(mask), np.flatnonzero(~mask)
+    if stand.size == 0 or fallen.size == 0:
+        return bank
+    want = int(round(share / (1.0 - share) * fallen.size))
+    order = np.concatenate([fallen, np.resize(stand, want)])
+    return Bank(bank.robot, bank.model_hash, bank.split, bank.seed, f"{bank.generator}+standing{share:g}",
+                bank.qpos[order], bank.ctrl[order])  # fmt: skip
+
+
 def bank_summary(robot: Robot, bank: Bank) -> dict:
     """Shares of prone/supine/side states and the head-height distribution of a bank."""
     m, d = robot.model, mujoco.MjData(robot.model)
