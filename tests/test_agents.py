@@ -670,6 +670,23 @@ def test_video_of_eval_episodes(tmp_path):  # headless (EGL/OSMesa), in the defa
     assert reader.count_frames() >= 20 and reader.get_data(0).shape[2] == 3
 
 
+def test_picture_of_a_get_up(tmp_path):  # headless (EGL/OSMesa), in the default run
+    from PIL import Image
+
+    from getup_bench.agents.video import STRIP_TIMES_S, record_strip
+    from getup_bench.robots.render import RenderError
+
+    # the policy never stands up: the strip falls back to the first states, one row each
+    try:
+        path = record_strip(ZeroPolicy(), "GetUp-Sigmaban-v2", tmp_path / "g.png", rows=2, size=64)
+    except RenderError as exc:
+        pytest.skip(f"no headless GL: {exc}")
+    img = np.asarray(Image.open(path))
+    assert img.shape == (2 * 64, len(STRIP_TIMES_S) * 64, 3) and img.std() > 5
+    with pytest.raises(ValueError, match="use one of .png"):
+        record_strip(ZeroPolicy(), "GetUp-Sigmaban-v2", tmp_path / "g.gif")
+
+
 def test_ppo_on_warp_cpu(tiny_presets, tmp_path):
     pytest.importorskip("mujoco_warp")
     pytest.importorskip("getup_bench.backends.warp")

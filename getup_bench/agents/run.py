@@ -570,6 +570,7 @@ def evaluate_file(
     seed: int = 0,
     episodes: int | None = None,
     video: Path | None = None,
+    picture: Path | None = None,
     out: Path | None = None,
     log=print,
     assets: str | None = None,
@@ -577,8 +578,8 @@ def evaluate_file(
     """Evaluate an exported ONNX policy on ``task`` (on asset set ``assets``, e.g. ``"uhg"``);
     returns a validated one-seed result.
 
-    With ``out``, the result is written there before any ``video`` is rendered (a failed render
-    loses no evaluation).
+    With ``out``, the result is written there before any ``video`` or ``picture`` is rendered (a
+    failed render loses no evaluation).
     """
     import hashlib
 
@@ -605,4 +606,8 @@ def evaluate_file(
         from getup_bench.agents.video import record_video
 
         log(f"video: {record_video(policy, spec, video)}")
+    if picture is not None:
+        from getup_bench.agents.video import record_strip
+
+        log(f"picture: {record_strip(policy, spec, picture)}")
     return result

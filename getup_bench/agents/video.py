@@ -74,3 +74,68 @@ def record_video(
             if renderer is not None:
                 renderer.close()
         return atomic_write_bytes(path, out.read_bytes())
+
+
+STRIP_TIMES_S = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 5.0)
+
+
+def record_strip(
+    policy: PolicyFn,
+    task: str | TaskSpec,
+    path: str | os.PathLike,
+    rows: int = 2,
+    times_s: tuple[float, ...] = STRIP_TIMES_S,
+    size: int = 240,
+) -> Path:
+    """A picture of the get-up: ``rows`` evaluation episodes of the first evaluation robot (the first
+    bank states among the first 20 that the policy stands up from, else the first states) at
+    ``times_s``, one row each."""
+    from PIL import Image
+
+    from getup_bench.robots.render import IMAGE_FORMATS, render_frame
+
+    fmt = IMAGE_FORMATS.get(Path(path).suffix.lower())
+    if fmt is None:
+        raise ValueError(f"picture {path}: use one of {', '.join(IMAGE_FORMATS)}")
+    spec = resolve_spec(task)
+    robot = task_robots(spec, "eval")[0]
+    bank = task_banks(spec, [robot], "eval")[0]
+    _, core = make_core(spec, 1, split="eval", robots=[robot], banks=[bank], seed=0)
+    wanted = sorted({round(t / core.sem.control_dt) for t in times_s})
+    episodes = []  # (succeeded, camera, {step: qpos})
+    try:
+        for k in range(min(len(bank), 20)):
+            obs = core.reset([0], robots=[0], bank_index=[k])
+            cam = _camera(robot, core.backend.get_qpos(0))
+            qs = {0: core.backend.get_qpos(0).copy()}
+            for step in range(1, core.sem.max_steps + 1):
+                res = core.step(np.asarray(policy(_to_np(obs).astype(np.float32)), np.float64))
+                obs = res.obs
+                if step in wanted:
+                    qs[step] = core.backend.get_qpos(0).copy()
+                if bool(_to_np(res.terminated | res.truncated)[0]):
+                    break
+            episodes.append((bool(_to_np(res.success)[0]), cam, qs))
+            if sum(ok for ok, _, _ in episodes) >= rows:
+                break
+    finally:
+        core.close()
+    chosen = [e for e in episodes if e[0]][:rows] or episodes[:rows]
+    renderer, lines = None, []
+    try:
+        for _, cam, qs in chosen:
+            last = qs[max(qs)]  # an episode that ended early holds its last pose
+            frames = []
+            for step in wanted:
+                renderer, frame = render_frame(robot, qs.get(step, last), renderer, size, size, camera=cam)
+                frames.append(frame)
+            lines.append(np.concatenate(frames, axis=1))
+    finally:
+        if renderer is not None:
+            renderer.close()
+    grid = np.concatenate(lines, axis=0)
+    import io
+
+    buf = io.BytesIO()
+    Image.fromarray(grid).save(buf, format=fmt)
+    return atomic_write_bytes(path, buf.getvalue())

@@ -41,6 +41,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
             seed=args.seed or 0,
             episodes=args.eval_episodes,
             video=Path(args.video) if args.video else None,
+            picture=Path(args.picture) if args.picture else None,
             out=Path(args.out) if args.out else None,
             log=lambda msg: print(msg, file=sys.stderr),
             assets=args.assets,
@@ -53,7 +54,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
             if args.out
             else " (add --out to keep the evaluation)"
         )
-        raise CliError(f"--video: {exc}{kept}") from None
+        raise CliError(f"--video/--picture: {exc}{kept}") from None
     print("\n".join(_summary_lines(result)))
     if args.out:
         print(f"result: {args.out}")
@@ -84,6 +85,7 @@ def register(sub) -> None:
     )
     p.add_argument("--seed", type=int, help="training seed of the policy, recorded in the result (default 0)")
     p.add_argument("--video", help="also render a few evaluation episodes to this mp4")
+    p.add_argument("--picture", help="also draw the get-up (two evaluation episodes at 0-5 s) to this .png/.jpg")
     p.add_argument("--out", help="write the result JSON here")
     p.add_argument("--eval-episodes", type=_positive, help=argparse.SUPPRESS)  # quick tests only
     p.set_defaults(func=cmd_eval)
