@@ -32,7 +32,7 @@ OBS = rng.normal(size=(7, 27)).astype(np.float32)
 @pytest.fixture
 def tiny_presets(monkeypatch):
     """A ``tiny`` preset per agent: updates start after a few dozen transitions, small nets."""
-    from getup_bench.agents import rslrl, sb3
+    from getup_bench.agents import fastsac, rslrl, sb3
 
     common = dict(
         steps=160, num_envs=2, net_arch=(32, 32), batch_size=32, learning_starts=40, buffer_size=2000
@@ -51,6 +51,11 @@ def tiny_presets(monkeypatch):
         "tiny",
         rslrl.PPOPreset(steps=192, num_envs=4, num_steps_per_env=16, hidden_dims=(32, 32), save_interval=1),
     )
+    tiny_fast = dict(steps=192, num_envs=4, backend="mujoco", device="cpu", actor_hidden=(32, 32),
+                     critic_hidden=(32, 32), batch_size=32, buffer_steps=64, learning_starts=4,
+                     updates_per_step=2, checkpoint_every=96, time_limit_s=None, renorm_warmup_steps=10)  # fmt: skip
+    monkeypatch.setitem(fastsac.FastSACAgent.presets, "tiny", fastsac.FastSACPreset(**tiny_fast))
+    monkeypatch.setitem(fastsac.FastSACAgent.presets, "tiny-crossq", fastsac.FastSACPreset(**tiny_fast, critic="crossq"))
 
 
 def _ort(path: Path, obs: np.ndarray) -> np.ndarray:
@@ -668,6 +673,34 @@ def test_video_of_eval_episodes(tmp_path):  # headless (EGL/OSMesa), in the defa
 
     reader = imageio.get_reader(path)
     assert reader.count_frames() >= 20 and reader.get_data(0).shape[2] == 3
+
+
+@pytest.mark.parametrize("preset", ["tiny", "tiny-crossq"])
+def test_fastsac_trains_resumes_and_exports(tiny_presets, tmp_path, preset):
+    from getup_bench.agents.fastsac import CHECKPOINT, FastSACPolicy
+
+    agent = get_agent("fastsac")
+    policy = agent.train(SPEC, 96, 0, tmp_path, preset=preset, progress=False, train_bank_size=32)
+    assert policy.env_steps == 96 and (tmp_path / CHECKPOINT).exists()
+    again = agent.train(SPEC, 192, 0, tmp_path, preset=preset, progress=False, train_bank_size=32)
+    assert again.env_steps == 192  # resumed from the checkpoint, then 96 more
+    act = again(OBS)
+    assert act.shape == (7, 5) and np.isfinite(act).all() and np.abs(act).max() <= 2 * np.pi + 1e-5
+    saved = FastSACPolicy.load(again.save(tmp_path / "policy.pt"))
+    assert np.allclose(saved(OBS), act, atol=1e-6)
+    assert np.allclose(_ort(again.export_onnx(tmp_path / "p.onnx"), OBS), act, atol=1e-4)
+    (tmp_path / CHECKPOINT).write_bytes(b"crafted")  # a checkpoint this run did not write is refused
+    with pytest.raises(AgentError, match="not loaded, as it could run code"):
+        agent.train(SPEC, 288, 0, tmp_path, preset=preset, progress=False, train_bank_size=32)
+
+
+def test_fastsac_on_warp_cpu(tiny_presets, tmp_path):
+    pytest.importorskip("mujoco_warp")
+    pytest.importorskip("getup_bench.backends.warp")
+    policy = get_agent("fastsac").train(
+        SPEC, 64, 0, tmp_path, backend="warp", device="cpu", preset="tiny", progress=False, train_bank_size=32
+    )
+    assert policy(OBS).shape == (7, 5)
 
 
 def test_picture_of_a_get_up(tmp_path):  # headless (EGL/OSMesa), in the default run

@@ -89,3 +89,14 @@ def test_warp_precompile_writes_the_cubin_a_cuda_launch_would_look_up(tmp_path):
     )
     assert Path(cubin) == expected and expected.stat().st_size > 0
     assert list(expected.parent.glob("*.meta"))
+
+
+def test_train_throughput_reports_training_beside_raw(tmp_path, capsys):
+    bench = _load_script("train_throughput")
+    out = tmp_path / "t.json"
+    argv = ["--agents", "fastsac:cpu", "ppo:fast", "--envs", "4", "--steps", "64", "--raw-steps", "2", "--json", str(out)]
+    assert bench.main(argv) == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["agent"] for r in rows] == ["fastsac:cpu", "ppo:fast"]
+    assert all(r["raw_steps_per_s"] > 0 and r["train_steps_per_s"] > 0 for r in rows)
+    assert "| fastsac:cpu |" in capsys.readouterr().out

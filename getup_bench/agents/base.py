@@ -359,6 +359,7 @@ AGENTS: dict[str, str] = {
     "sac": "getup_bench.agents.sb3:SACAgent",
     "tqc": "getup_bench.agents.sb3:TQCAgent",
     "ppo": "getup_bench.agents.rslrl:PPOAgent",
+    "fastsac": "getup_bench.agents.fastsac:FastSACAgent",
     "zero": "getup_bench.agents.baselines:ZeroAgent",
     "random": "getup_bench.agents.baselines:RandomAgent",
     "onnx": "getup_bench.agents.baselines:OnnxAgent",
