@@ -229,6 +229,15 @@ class Agent(abc.ABC):
         check_device(device)
         return device
 
+    def backend_and_device(self, preset: Any, backend: str | None, device: str | None) -> tuple[str, str]:
+        """The backend and torch device a training run uses: the arguments, else the preset's
+        (its device only on its own backend); the CPU backend steps on the CPU only."""
+        backend = backend or getattr(preset, "backend", "mujoco")
+        self.check_backend(backend)
+        device = device or (getattr(preset, "device", "cpu") if backend == getattr(preset, "backend", "mujoco") else "cpu")
+        check_backend_device(backend, device)
+        return backend, device
+
     def check_backend(self, backend: str) -> None:
         if backend not in self.backends:
             raise AgentError(
@@ -252,6 +261,16 @@ class Agent(abc.ABC):
         train_bank_size: int | None = None,
     ) -> Policy:
         """Train one seed for ``steps`` environment steps (transitions); checkpoints go to ``out_dir``."""
+
+
+def check_backend_device(backend: str, device: str) -> None:
+    if backend == "mujoco" and device != "cpu":
+        raise AgentError("the mujoco backend steps on the CPU; use --backend warp for --device cuda")
+
+
+def time_limit(preset: Any) -> float | None:
+    """The wall-time budget: ``GETUP_BENCH_TIME_LIMIT_S`` (e.g. to fit a GPU lease), else the preset's."""
+    return float(os.environ.get("GETUP_BENCH_TIME_LIMIT_S", 0)) or getattr(preset, "time_limit_s", None)
 
 
 class _KeepOpen(io.BytesIO):

@@ -33,8 +33,10 @@ from getup_bench.agents.base import (
     AgentError,
     Policy,
     ProgressBar,
+    check_backend_device,
     export_torch_onnx,
     save_atomically,
+    time_limit,
     trusted,
 )
 from getup_bench.tasks.envs import make_core
@@ -288,10 +290,6 @@ class Learner:
         return int(s["env_steps"])
 
 
-def _time_limit(p: FastSACPreset) -> float | None:
-    return float(os.environ.get("GETUP_BENCH_TIME_LIMIT_S", 0)) or p.time_limit_s
-
-
 class FastSACAgent(Agent):
     """SAC (or a CrossQ critic) over thousands of parallel worlds, replay buffer on the device."""
 
@@ -308,6 +306,16 @@ class FastSACAgent(Agent):
             updates_per_step=4, checkpoint_every=50_000, time_limit_s=None,
         ),  # fmt: skip
     }
+
+    def resolve_device(self, preset: str | None, backend: str, device: str | None) -> str:
+        device = super().resolve_device(preset, backend, device)
+        check_backend_device(backend, device)
+        return device
+
+    def hyperparameters(self, preset: str | None, num_envs: int | None = None) -> dict[str, Any]:
+        hp = super().hyperparameters(preset, num_envs)
+        hp["time_limit_s"] = time_limit(self.preset(preset))  # with the env override, as trained
+        return hp
 
     def train(
         self,
@@ -327,11 +335,7 @@ class FastSACAgent(Agent):
         started = time.monotonic()
         p = self.preset(preset)
         p.check()
-        backend = backend or p.backend
-        self.check_backend(backend)
-        device = device or (p.device if backend == p.backend else "cpu")
-        if backend == "mujoco" and device != "cpu":
-            raise AgentError("the mujoco backend steps on the CPU; use --backend warp for --device cuda")
+        backend, device = self.backend_and_device(p, backend, device)
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         n = num_envs or p.num_envs
@@ -349,7 +353,7 @@ class FastSACAgent(Agent):
         explore = 0 if done_steps else p.learning_starts  # vector steps of uniform random actions
         vec_steps = math.ceil(max(0, steps - done_steps) / n)
         bar = ProgressBar(max(steps, done_steps), f"fastsac seed {seed}", progress, initial=done_steps)
-        limit, last_ckpt = _time_limit(p), done_steps
+        limit, last_ckpt = time_limit(p), done_steps
         obs = tensor(core.reset(np.arange(n)))
         try:
             for t in range(vec_steps):

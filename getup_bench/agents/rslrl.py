@@ -34,11 +34,12 @@ from getup_bench.agents.base import (
     OBS_DIM,
     VMAX,
     Agent,
-    AgentError,
     Policy,
     ProgressBar,
+    check_backend_device,
     export_torch_onnx,
     save_atomically,
+    time_limit,
     trusted,
 )
 from getup_bench.tasks.core import GetUpCore
@@ -104,11 +105,6 @@ class RslRlVecEnv(VecEnv):
 
     def close(self) -> None:
         self.core.close()
-
-
-def _check_backend_device(backend: str, device: str) -> None:
-    if backend == "mujoco" and device != "cpu":
-        raise AgentError("the mujoco backend steps on the CPU; use --backend warp for --device cuda")
 
 
 # --- presets ---------------------------------------------------------------------------------
@@ -271,11 +267,6 @@ class _Runner(OnPolicyRunner):
         save_atomically(path, lambda f: torch.save(saved, f))
 
 
-def _time_limit(p: PPOPreset) -> float | None:
-    """The wall-time budget: ``GETUP_BENCH_TIME_LIMIT_S`` (e.g. to fit a GPU lease), else the preset's."""
-    return float(os.environ.get("GETUP_BENCH_TIME_LIMIT_S", 0)) or p.time_limit_s
-
-
 def _latest_checkpoint(out: Path) -> Path | None:
     found = [
         (int(m.group(1)), p)
@@ -316,14 +307,14 @@ class PPOAgent(Agent):
 
     def resolve_device(self, preset: str | None, backend: str, device: str | None) -> str:
         device = super().resolve_device(preset, backend, device)
-        _check_backend_device(backend, device)
+        check_backend_device(backend, device)
         return device
 
     def hyperparameters(self, preset: str | None, num_envs: int | None = None) -> dict[str, Any]:
         hp = super().hyperparameters(preset, num_envs)
         p = self.preset(preset)
         hp["runner_cfg"] = p.runner_cfg()
-        hp["time_limit_s"] = _time_limit(p)  # with the env override, as trained
+        hp["time_limit_s"] = time_limit(p)  # with the env override, as trained
         return hp
 
     def train(
@@ -343,10 +334,7 @@ class PPOAgent(Agent):
     ) -> Policy:
         started = time.monotonic()
         p = self.preset(preset)
-        backend = backend or p.backend
-        self.check_backend(backend)
-        device = device or (p.device if backend == p.backend else "cpu")
-        _check_backend_device(backend, device)
+        backend, device = self.backend_and_device(p, backend, device)
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         n = num_envs or p.num_envs
@@ -398,7 +386,7 @@ class PPOAgent(Agent):
         bar = ProgressBar(iterations * per_iter, f"ppo seed {seed}", progress, initial=done * per_iter)
         log_iteration = runner.logger.log
         completed = [done]
-        time_limit = _time_limit(p)
+        limit = time_limit(p)
 
         def log_and_advance(*args, **kwargs) -> None:
             log_iteration(*args, **kwargs)
@@ -406,7 +394,7 @@ class PPOAgent(Agent):
             env.finished.clear()
             bar.update(per_iter, ended)
             completed[0] += 1
-            if time_limit is not None and time.monotonic() - started > time_limit:
+            if limit is not None and time.monotonic() - started > limit:
                 raise _TimeUp
 
         runner.logger.log = log_and_advance
