@@ -209,6 +209,8 @@ class Agent(abc.ABC):
         hp = dataclasses.asdict(self.preset(preset))
         if num_envs is not None and "num_envs" in hp:
             hp["num_envs"] = int(num_envs)
+        if "time_limit_s" in hp:
+            hp["time_limit_s"] = time_limit(self.preset(preset))  # with the env override, as trained
         return hp
 
     def default_steps(self, preset: str | None) -> int:
@@ -227,6 +229,7 @@ class Agent(abc.ABC):
         if not device:
             device = getattr(p, "device", "cpu") if backend == getattr(p, "backend", "mujoco") else "cpu"
         check_device(device)
+        check_backend_device(backend, device)
         return device
 
     def backend_and_device(self, preset: Any, backend: str | None, device: str | None) -> tuple[str, str]:

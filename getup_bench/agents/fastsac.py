@@ -33,7 +33,6 @@ from getup_bench.agents.base import (
     AgentError,
     Policy,
     ProgressBar,
-    check_backend_device,
     export_torch_onnx,
     save_atomically,
     time_limit,
@@ -306,16 +305,6 @@ class FastSACAgent(Agent):
             updates_per_step=4, checkpoint_every=50_000, time_limit_s=None,
         ),  # fmt: skip
     }
-
-    def resolve_device(self, preset: str | None, backend: str, device: str | None) -> str:
-        device = super().resolve_device(preset, backend, device)
-        check_backend_device(backend, device)
-        return device
-
-    def hyperparameters(self, preset: str | None, num_envs: int | None = None) -> dict[str, Any]:
-        hp = super().hyperparameters(preset, num_envs)
-        hp["time_limit_s"] = time_limit(self.preset(preset))  # with the env override, as trained
-        return hp
 
     def train(
         self,

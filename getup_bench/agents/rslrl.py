@@ -36,7 +36,6 @@ from getup_bench.agents.base import (
     Agent,
     Policy,
     ProgressBar,
-    check_backend_device,
     export_torch_onnx,
     save_atomically,
     time_limit,
@@ -305,16 +304,10 @@ class PPOAgent(Agent):
         ),
     }
 
-    def resolve_device(self, preset: str | None, backend: str, device: str | None) -> str:
-        device = super().resolve_device(preset, backend, device)
-        check_backend_device(backend, device)
-        return device
-
     def hyperparameters(self, preset: str | None, num_envs: int | None = None) -> dict[str, Any]:
         hp = super().hyperparameters(preset, num_envs)
         p = self.preset(preset)
         hp["runner_cfg"] = p.runner_cfg()
-        hp["time_limit_s"] = time_limit(p)  # with the env override, as trained
         return hp
 
     def train(
