@@ -29,9 +29,9 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 
 from getup_bench import robots as robot_lib
-from getup_bench.tasks.banks import load_or_build
 from getup_bench.tasks import ROBOT_TOKENS
 from getup_bench.tasks import semantics as sem
+from getup_bench.tasks.banks import load_or_build
 from getup_bench.tasks.envs import GetUpVectorEnv
 
 SUBSTEPS = sem.V0.substeps
