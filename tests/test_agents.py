@@ -655,7 +655,7 @@ def test_eval_video_failure_keeps_the_evaluation(tmp_path, monkeypatch, capsys):
     policy = next((Path(__file__).parents[1] / "leaderboards" / "policies").glob("*.onnx"))
     argv = ["eval", "--policy", str(policy), "--task", TASK, "--video", str(tmp_path / "v.mp4")]
     assert main([*argv, "--out", str(out), "--eval-episodes", "2"]) == 2
-    assert "--video: no OpenGL" in capsys.readouterr().err and load_result(out)["seeds"]
+    assert "--video/--picture: no OpenGL" in capsys.readouterr().err and load_result(out)["seeds"]
     with pytest.raises(SystemExit):  # refused by argparse, not an IndexError
         main([*argv, "--eval-episodes", "0"])
 

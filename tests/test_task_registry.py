@@ -459,8 +459,8 @@ def test_vector_env_contract_errors_and_robot_option():
         venv.close()
     with pytest.raises(ValueError, match="does not render"):
         gym.make_vec("GetUp-Bez2-v0", num_envs=2, render_mode="rgb_array")
-    with pytest.raises(ValueError, match="render_mode='human' is not supported"):
-        GetUpEnv("GetUp-Bez2-v0", render_mode="human")
+    with pytest.raises(ValueError, match="render_mode='ansi' is not supported"):
+        GetUpEnv("GetUp-Bez2-v0", render_mode="ansi")
 
 
 # --- Gymnasium conventions ------------------------------------------------------------------------
