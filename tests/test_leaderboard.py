@@ -632,3 +632,17 @@ def test_zoo_lists_and_evaluates_stored_policies(board, tmp_path, capsys):
                         ("zoo:ffffffff", "no entry")):  # fmt: skip
         assert main(["eval", "--policy", ref, "--leaderboards", str(board)]) == 2
         assert expect in capsys.readouterr().err
+
+
+def test_render_plots_one_task_version(board, tmp_path, capsys):
+    from getup_bench.leaderboard.render import pick
+
+    res = make_result(tmp_path / "v2.json", task="GetUp-Sigmaban-v2")
+    submit(res, board, name="me", render=False)
+    entries = store.all_entries(board)
+    assert set(pick(entries, "any", "v2")) == {"GetUp-Sigmaban"}
+    assert "GetUp-Sigmaban" in pick(entries, "reported", "v1") and "GetUp-LOO-Bez1" in pick(entries, "reported", "v1")
+    out = tmp_path / "site"
+    argv = ["leaderboard", "render", "--leaderboards", str(board), "--out", str(out), "--source", "any", "--task-version", "v2"]
+    assert main(argv) == 0
+    assert "## Plots (any entries, task v2)" in (out / "README.md").read_text()

@@ -15,7 +15,7 @@ def run(args: argparse.Namespace) -> int:
         if args.target == "render":
             from getup_bench.leaderboard.render import render_all
 
-            paths = render_all(directory, out=args.out, source=args.source)
+            paths = render_all(directory, out=args.out, source=args.source, version=args.task_version)
             print("\n".join(f"wrote {p}" for p in paths.values()))
         elif args.target == "import-paper":
             from getup_bench.leaderboard.paper import import_paper
@@ -24,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
             if not args.paper:
                 raise CliError("import-paper needs --paper PATH (the paper's per-seed results, paper-results.json)")
             counts = import_paper(directory, args.paper)
-            render_all(directory, out=args.out, source=args.source)
+            render_all(directory, out=args.out, source=args.source, version=args.task_version)
             print(", ".join(f"{f}: {n} reported" for f, n in counts.items()) + f" (in {directory})")
         elif args.target == "migrate":
             from getup_bench.leaderboard.migrate import migrate
@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
 
             counts = migrate(directory)
             if counts:
-                render_all(directory, out=args.out, source=args.source)
+                render_all(directory, out=args.out, source=args.source, version=args.task_version)
             print(", ".join(f"{f}: {n} entries" for f, n in counts.items()) or "nothing to migrate")
         elif args.target == "import-released":
             from getup_bench.leaderboard.paper import import_released
@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
             if not args.result:
                 raise CliError("import-released needs --result RESULT.json (an eval of uhg:crossq_live.onnx)")
             entry = import_released(directory, args.result)
-            render_all(directory, out=args.out, source=args.source)
+            render_all(directory, out=args.out, source=args.source, version=args.task_version)
             print(f"{entry['task']['id']}: released-policy reference row {entry['entry_id']} (in {directory})")
         else:
             from getup_bench.leaderboard.tables import table
@@ -68,6 +68,8 @@ def register(sub) -> None:
     )
     p.add_argument("--source", choices=["reported", "submitted", "verified", "any"], default="reported",
                    help="render: which entries the plots show (best-ranked per task)")  # fmt: skip
+    p.add_argument("--task-version", default="v1", choices=["v0", "v1", "v2"],
+                   help="render: the task version the plots show (default v1, the paper's task)")  # fmt: skip
     p.add_argument("--paper", help="import-paper: the paper's per-seed results (paper-results.json)")
     p.add_argument("--result", help="import-released: the eval result of uhg:crossq_live.onnx")
     p.set_defaults(func=run)

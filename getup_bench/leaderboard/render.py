@@ -206,7 +206,7 @@ FAMILY_TITLES = {
 }
 
 
-def readme(boards: dict[str, dict[str, Any]], source: str) -> str:
+def readme(boards: dict[str, dict[str, Any]], source: str, version: str = "v1") -> str:
     specialists = boards["specialist"]["entries"]
     parts = [
         "# getup-bench leaderboards",
@@ -228,7 +228,7 @@ def readme(boards: dict[str, dict[str, Any]], source: str) -> str:
         "  of every evaluation bank, the pinned banks); others are *provisional* with the reasons shown.",
         "  *budget*: median env steps and wall time per seed, and the hardware. Rules: docs/submitting.md.",
         "",
-        f"## Plots ({source} entries)",
+        f"## Plots ({source} entries, task {version})",
         "",
         f"![LOO heat-map](plots/{PLOTS['loo']})",
         "",
@@ -253,7 +253,10 @@ def readme(boards: dict[str, dict[str, Any]], source: str) -> str:
 
 
 def render_all(
-    directory: str | os.PathLike, out: str | os.PathLike | None = None, source: str = "reported"
+    directory: str | os.PathLike,
+    out: str | os.PathLike | None = None,
+    source: str = "reported",
+    version: str = "v1",
 ) -> dict:
     """Write README.md, index.html (the self-contained page), plots/*.png and schema/*.json for the
     leaderboards in ``directory`` to ``out``."""
@@ -265,10 +268,10 @@ def render_all(
     out = Path(out) if out else directory
     boards = store.load_all(directory)
     entries = [e for b in boards.values() for e in b["entries"]]
-    paths = render_plots(entries, out, source)
-    atomic_write_text(out / "README.md", readme(boards, source))
+    paths = render_plots(entries, out, source, version)
+    atomic_write_text(out / "README.md", readme(boards, source, version))
     paths["readme"] = out / "README.md"
-    paths["html"] = _write_if_changed(out / "index.html", render_html(boards, paths, source).encode())
+    paths["html"] = _write_if_changed(out / "index.html", render_html(boards, paths, f"{source}, task {version}").encode())
     for name, schema in (
         ("result.schema.json", result_schema()),
         ("leaderboard.schema.json", store.leaderboard_schema()),
