@@ -330,17 +330,25 @@ def load_or_build(
     return bank
 
 
+def start_poses(robot: Robot, bank: Bank) -> tuple[np.ndarray, np.ndarray]:
+    """Trunk pitch and head height (task formula, -10 below the feet) of every state of ``bank``."""
+    m, d = robot.model, mujoco.MjData(robot.model)
+    trunk, head, lf, rf = (
+        mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n) for n in ("trunk", "head", "left_foot", "right_foot")
+    )
+    pitch, head_z, feet_z = (np.empty(len(bank)) for _ in range(3))
+    for i, q in enumerate(bank.qpos):  # offline, once per summary or training run
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        pitch[i] = sem.trunk_rpy(d.site_xmat[trunk].reshape(1, 3, 3))[0, 1]
+        head_z[i], feet_z[i] = d.site_xpos[head, 2], 0.5 * (d.site_xpos[lf, 2] + d.site_xpos[rf, 2])
+    return pitch, sem.head_height(head_z, feet_z)
+
+
 def standing_starts(robot: Robot, bank: Bank) -> np.ndarray:
     """Mask of the bank's states whose head already is in the success band (the near-standing
     starts of the training generator, and lucky drops)."""
-    m, d = robot.model, mujoco.MjData(robot.model)
-    head, lf, rf = (mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n) for n in ("head", "left_foot", "right_foot"))
-    h = np.empty(len(bank))
-    for i, q in enumerate(bank.qpos):  # once per training run, 1k states
-        d.qpos[:] = q
-        mujoco.mj_kinematics(m, d)
-        h[i] = d.site_xpos[head, 2] - 0.5 * (d.site_xpos[lf, 2] + d.site_xpos[rf, 2])
-    return sem.in_stand_band(sem.head_height(h, np.zeros_like(h)), robot.nominal_head_height)
+    return sem.in_stand_band(start_poses(robot, bank)[1], robot.nominal_head_height)
 
 
 def with_standing_share(robot: Robot, bank: Bank, share: float) -> Bank:
@@ -360,17 +368,7 @@ def with_standing_share(robot: Robot, bank: Bank, share: float) -> Bank:
 
 def bank_summary(robot: Robot, bank: Bank) -> dict:
     """Shares of prone/supine/side states and the head-height distribution of a bank."""
-    m, d = robot.model, mujoco.MjData(robot.model)
-    sid = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n)  # noqa: E731
-    pitch, heights = [], []
-    for q in bank.qpos:  # offline summary, not a hot path
-        d.qpos[:] = q
-        mujoco.mj_kinematics(m, d)
-        mat = d.site_xmat[sid("trunk")].reshape(1, 3, 3)
-        pitch.append(float(sem.trunk_rpy(mat)[0, 1]))
-        feet = 0.5 * (d.site_xpos[sid("left_foot"), 2] + d.site_xpos[sid("right_foot"), 2])
-        heights.append(float(sem.head_height(np.array([d.site_xpos[sid("head"), 2]]), np.array([feet]))[0]))
-    pitch, heights = np.array(pitch), np.array(heights)
+    pitch, heights = start_poses(robot, bank)
     above = heights[heights > -10]
     return {
         "robot": robot.name,

@@ -8,6 +8,7 @@ randomization; ``split="eval"`` its evaluation robots and fixed evaluation bank,
 from __future__ import annotations
 
 import functools
+import inspect
 import math
 import os
 import warnings
@@ -136,17 +137,16 @@ def make_core(
     return spec, GetUpCore(be, banks, _randomization(spec, split, randomize), seed=seed, semantics=semantics)
 
 
-ENV_KWARGS = (
-    "split", "backend", "device", "randomize", "assets", "seed", "train_bank_size", "progress", "bank_file",
-    "robots", "banks",
-)  # fmt: skip
+# make_core's keywords are the envs' keywords; robots and banks are accepted but not advertised
+ENV_KWARGS = tuple(inspect.signature(make_core).parameters)[2:]
+_INTERNAL_KWARGS = ("robots", "banks")
 
 
 def check_env_kwargs(kwargs: dict[str, Any], extra: tuple[str, ...] = ()) -> None:
     """A ValueError naming the allowed keywords when ``gym.make``/``make_vec`` passed an unknown one."""
     unknown = sorted(set(kwargs) - set(ENV_KWARGS))
     if unknown:
-        allowed = ", ".join(k for k in (*ENV_KWARGS[:-2], *extra))
+        allowed = ", ".join(k for k in (*ENV_KWARGS, *extra) if k not in _INTERNAL_KWARGS)
         raise ValueError(f"unknown keyword argument(s) {unknown} for a getup-bench env; allowed: {allowed}")
 
 
