@@ -8,12 +8,14 @@ from getup_bench.cli import CliError
 
 
 def run(args: argparse.Namespace) -> int:
+    from getup_bench.cli.tasks import format_table
     from getup_bench.leaderboard import store, zoo
 
     try:
-        print(zoo.table(args.leaderboards))
+        rows = zoo.rows(args.leaderboards)
     except store.LeaderboardError as exc:
         raise CliError(str(exc)) from None
+    print(format_table(zoo.HEADER, rows) if rows else "(no entries with stored policies)")
     print("\nevaluate one: getup-bench eval --policy zoo:<entry>[:s<seed>] (task: the entry's, unless --task)")
     return 0
 

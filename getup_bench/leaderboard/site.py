@@ -9,7 +9,7 @@ from html import escape
 from pathlib import Path
 from typing import Any
 
-from getup_bench.leaderboard import tables
+from getup_bench.leaderboard import store, tables
 from getup_bench.leaderboard.render import FAMILY_TITLES, PLOTS
 from getup_bench.results import seed_rates
 
@@ -58,7 +58,7 @@ def _dots(entry: dict[str, Any], robots: list[str]) -> str:
 
 
 def _row(entry: dict[str, Any], row: tables.Row) -> str:
-    cls = "" if row.rank is not None else ' class="rep"' if row.status == "reported" else ' class="prov"'
+    cls = {"ranked": "", "provisional": ' class="prov"', "reported": ' class="rep"'}[store.kind(entry)]
     cells = [
         (row.task, None),
         ("—" if row.rank is None else str(row.rank), "" if row.rank is None else str(row.rank)),

@@ -190,9 +190,8 @@ def task_errors(task: dict[str, Any]) -> list[str]:
     return errors
 
 
-def pinned_eval_hashes(task: dict[str, Any]) -> dict[str, str]:
-    """``{robot: pinned evaluation-bank hash}`` of a task whose banks ship with the package."""
-    spec = installed_spec(task)
+def pinned_eval_hashes(spec) -> dict[str, str]:
+    """``{robot: pinned evaluation-bank hash}`` of an installed task spec whose banks ship with the package."""
     if spec is None or spec.assets != "builtin":
         return {}
     from getup_bench import robots as robot_lib
@@ -225,7 +224,7 @@ def standing(entry: dict[str, Any]) -> dict[str, Any]:
             reasons.append(
                 f"{robot}: a seed evaluated {short[0]} of the {size} states of the evaluation bank"
             )
-    for robot, pinned in pinned_eval_hashes(entry["task"]).items():
+    for robot, pinned in pinned_eval_hashes(spec).items():
         if entry["banks"].get(robot) != pinned:
             reasons.append(f"{robot}: evaluated on bank {entry['banks'].get(robot)}, not the pinned {pinned}")
     return {"ranked": not reasons, "reasons": reasons}
@@ -312,16 +311,12 @@ def rerank(board: dict[str, Any]) -> dict[str, Any]:
     (best score first), then provisional ones, then reported rows; ``rank`` counts the ranked
     entries within a task and is null for the others."""
     order = _task_order()
-    group = {"ranked": 0, "provisional": 1, "reported": 2}
     for e in board["entries"]:
         e["standing"] = standing(e)
 
-    def kind(e: dict[str, Any]) -> str:
-        return "ranked" if e["standing"]["ranked"] else "reported" if e["status"] == "reported" else "provisional"
-
     def key(e: dict[str, Any]):
         tid, mean = e["task"]["id"], e["score"]["mean"]
-        return (order.get(tid, len(order)), tid, group[kind(e)], -(mean if mean is not None else -1.0), e["entry_id"])
+        return (order.get(tid, len(order)), tid, KINDS.index(kind(e)), -(mean if mean is not None else -1.0), e["entry_id"])
 
     board["entries"].sort(key=key)
     counts: dict[str, int] = {}
@@ -334,11 +329,18 @@ def rerank(board: dict[str, Any]) -> dict[str, Any]:
     return board
 
 
+KINDS = ("ranked", "provisional", "reported")
+
+
+def kind(e: dict[str, Any]) -> str:
+    """An entry's place under the ranking rules: one of :data:`KINDS` (best first)."""
+    return "ranked" if e["standing"]["ranked"] else "reported" if e["status"] == "reported" else "provisional"
+
+
 def preference(e: dict[str, Any]) -> tuple:
     """Sort key, best first: ranked entries by rank, then provisional, then reported, each by score."""
-    group = 0 if e["standing"]["ranked"] else 2 if e["status"] == "reported" else 1
     mean = e["score"]["mean"]
-    return (group, e["rank"] or 0, -(mean if mean is not None else -1.0), e["entry_id"])
+    return (KINDS.index(kind(e)), e["rank"] or 0, -(mean if mean is not None else -1.0), e["entry_id"])
 
 
 def board_path(directory: str | os.PathLike, family: str) -> Path:
@@ -356,7 +358,6 @@ def load_board(directory: str | os.PathLike, family: str) -> dict[str, Any]:
     path = board_path(directory, family)
     if not path.exists():
         return empty_board(family)
-    from getup_bench.results import ResultError
     from getup_bench.results.core import loads_json, read_capped
 
     try:

@@ -67,7 +67,7 @@ def rows_for(entries: list[dict[str, Any]], specialists: list[dict[str, Any]]) -
             task=e["task"]["id"], rank=e["rank"], entry_id=e["entry_id"], status=e["status"],
             standing=standing_text(e), budget=budget(e),
             submitter=e["submitter"]["name"],
-            agent=e["agent"]["name"] + (f" ({e['agent']['preset']})" if e["agent"]["preset"] else ""),
+            agent=agent_label(e),
             metric=sc["metric"], robots=sc["robots"], mean=sc["mean"], ci95=sc["ci95"], n_seeds=sc["n_seeds"],
             all_robots_mean=sum(means) / len(means) if len(means) > 1 else None,
             p_vs_specialist=p, specialist_entry=ref,
@@ -75,12 +75,13 @@ def rows_for(entries: list[dict[str, Any]], specialists: list[dict[str, Any]]) -
     return rows
 
 
+def agent_label(e: dict[str, Any]) -> str:
+    return e["agent"]["name"] + (f" ({e['agent']['preset']})" if e["agent"]["preset"] else "")
+
+
 def standing_text(e: dict[str, Any]) -> str:
-    if e["standing"]["ranked"]:
-        return "ranked"
-    if e["status"] == "reported":
-        return "reported"
-    return "provisional: " + "; ".join(e["standing"]["reasons"])
+    k = store.kind(e)
+    return k if k != "provisional" else "provisional: " + "; ".join(e["standing"]["reasons"])
 
 
 def _steps(n: float) -> str:
@@ -163,7 +164,7 @@ def format_rows(rows: list[Row], fmt: str = "text") -> str:
 
 def sections(entries: list[dict[str, Any]]) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """(measured entries: ranked then provisional, reported rows): never one ranking."""
-    return [e for e in entries if e["status"] != "reported"], [e for e in entries if e["status"] == "reported"]
+    return [e for e in entries if store.kind(e) != "reported"], [e for e in entries if store.kind(e) == "reported"]
 
 
 def table(directory, target: str | None = None, fmt: str = "text") -> str:

@@ -14,7 +14,6 @@ from typing import Any
 
 from getup_bench.leaderboard import store, tables
 
-PREFIX = "zoo:"
 _REF = re.compile(r"^zoo:([0-9a-fA-F]{6,16})(?::s([0-9]+))?$")
 
 
@@ -40,6 +39,11 @@ def policies(entry: dict[str, Any], directory: Path) -> list[ZooPolicy]:
     ]
 
 
+def best(stored: list[ZooPolicy]) -> ZooPolicy:
+    """The stored seed with the highest success (the lowest seed among equals)."""
+    return max(stored, key=lambda z: (z.success, -z.seed))
+
+
 def resolve(ref: str, directory: str | os.PathLike | None = None) -> ZooPolicy:
     """The zoo policy ``ref`` names (``zoo:<entry>[:s<seed>]``); LeaderboardError if there is none."""
     m = _REF.match(ref.strip())
@@ -51,36 +55,33 @@ def resolve(ref: str, directory: str | os.PathLike | None = None) -> ZooPolicy:
     if not stored:
         raise store.LeaderboardError(f"entry {entry['entry_id']} stores no policy; `getup-bench zoo` lists those that do")
     if m.group(2) is None:
-        best = max(stored, key=lambda z: (z.success, -z.seed))
+        chosen = best(stored)
     else:
         seed = int(m.group(2))
-        best = next((z for z in stored if z.seed == seed), None)
-        if best is None:
+        chosen = next((z for z in stored if z.seed == seed), None)
+        if chosen is None:
             have = ", ".join(f"s{z.seed}" for z in stored)
             raise store.LeaderboardError(f"entry {entry['entry_id']} has no stored policy for seed {seed} (has {have})")
-    if not best.path.is_file():
-        raise store.LeaderboardError(f"{best.path}: the policy file of entry {entry['entry_id']} is missing")
-    return best
+    if not chosen.path.is_file():
+        raise store.LeaderboardError(f"{chosen.path}: the policy file of entry {entry['entry_id']} is missing")
+    return chosen
 
 
-def table(directory: str | os.PathLike | None = None) -> str:
-    """Every measured entry that stores policies: address, task, agent, budget, success, standing."""
+HEADER = ("policy", "task", "agent", "budget", "entry mean %", "stored seeds", "best seed %", "standing")
+
+
+def rows(directory: str | os.PathLike | None = None) -> list[tuple[str, ...]]:
+    """One row (:data:`HEADER`) per measured entry that stores policies."""
     directory = Path(directory or store.default_dir())
-    rows = []
+    out = []
     for e in sorted(store.all_entries(directory), key=lambda e: (e["task"]["id"], store.preference(e))):
         stored = policies(e, directory)
         if not stored:
             continue
-        best = max(stored, key=lambda z: (z.success, -z.seed))
-        rows.append((
-            f"zoo:{e['entry_id'][:8]}", e["task"]["id"], e["agent"]["name"] + (f" ({e['agent']['preset']})" if e["agent"]["preset"] else ""),
-            tables.budget(e), f"{100 * e['score']['mean']:.1f}" if e["score"]["mean"] is not None else "—",
-            ", ".join(f"s{z.seed}" for z in stored), f"s{best.seed}: {100 * best.success:.0f}", tables.standing_text(e),
+        top = best(stored)
+        out.append((
+            f"zoo:{e['entry_id'][:8]}", e["task"]["id"], tables.agent_label(e), tables.budget(e),
+            tables._pct(e["score"]["mean"]), ", ".join(f"s{z.seed}" for z in stored),
+            f"s{top.seed}: {100 * top.success:.0f}", tables.standing_text(e),
         ))  # fmt: skip
-    if not rows:
-        return "(no entries with stored policies)"
-    header = ("policy", "task", "agent", "budget", "entry mean %", "stored seeds", "best seed %", "standing")
-    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
-    lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)), "  ".join("-" * w for w in widths)]
-    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
-    return "\n".join(lines)
+    return out
