@@ -694,16 +694,7 @@ def test_fastsac_trains_resumes_and_exports(tiny_presets, tmp_path, preset):
         agent.train(SPEC, 288, 0, tmp_path, preset=preset, progress=False, train_bank_size=32)
 
 
-def test_fastsac_on_warp_cpu(tiny_presets, tmp_path):
-    pytest.importorskip("mujoco_warp")
-    pytest.importorskip("getup_bench.backends.warp")
-    policy = get_agent("fastsac").train(
-        SPEC, 64, 0, tmp_path, backend="warp", device="cpu", preset="tiny", progress=False, train_bank_size=32
-    )
-    assert policy(OBS).shape == (7, 5)
-
-
-def test_picture_of_a_get_up(tmp_path):  # headless (EGL/OSMesa), in the default run
+def test_picture_of_a_get_up(tmp_path, capsys):  # headless (EGL/OSMesa), in the default run
     from PIL import Image
 
     from getup_bench.agents.video import STRIP_TIMES_S, record_strip
@@ -716,14 +707,20 @@ def test_picture_of_a_get_up(tmp_path):  # headless (EGL/OSMesa), in the default
         pytest.skip(f"no headless GL: {exc}")
     img = np.asarray(Image.open(path))
     assert img.shape == (2 * 64, len(STRIP_TIMES_S) * 64, 3) and img.std() > 5
-    with pytest.raises(ValueError, match="use one of .png"):
+    with pytest.raises(RenderError, match=r"g.gif: unknown image type; end the file name in .png"):
         record_strip(ZeroPolicy(), "GetUp-Sigmaban-v2", tmp_path / "g.gif")
+    onnx_file = ZeroPolicy().export_onnx(tmp_path / "zero.onnx")
+    argv = ["eval", "--policy", str(onnx_file), "--task", "GetUp-Sigmaban-v2", "--picture", str(tmp_path / "g.gif"),
+            "--out", str(tmp_path / "r.json")]  # fmt: skip
+    assert main(argv) == 2  # refused before the evaluation runs
+    assert "--picture:" in capsys.readouterr().err and not (tmp_path / "r.json").exists()
 
 
-def test_ppo_on_warp_cpu(tiny_presets, tmp_path):
+@pytest.mark.parametrize("agent", ["ppo", "fastsac"])
+def test_agent_on_warp_cpu(tiny_presets, tmp_path, agent):
     pytest.importorskip("mujoco_warp")
     pytest.importorskip("getup_bench.backends.warp")
-    policy = get_agent("ppo").train(
+    policy = get_agent(agent).train(
         SPEC, 64, 0, tmp_path, backend="warp", device="cpu", preset="tiny", progress=False, train_bank_size=32
     )
     assert policy(OBS).shape == (7, 5)

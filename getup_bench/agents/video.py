@@ -30,6 +30,21 @@ def _camera(robot, qpos: np.ndarray) -> mujoco.MjvCamera:
     return cam
 
 
+def _rollout(core, robot, policy: PolicyFn, k: int) -> tuple[bool, mujoco.MjvCamera, list[np.ndarray]]:
+    """One deterministic episode from evaluation state ``k``: success, the episode's camera, and
+    the pose after the reset and after every control step."""
+    obs = core.reset([0], robots=[0], bank_index=[k])
+    cam = _camera(robot, core.backend.get_qpos(0))
+    poses = [core.backend.get_qpos(0).copy()]
+    for _ in range(core.sem.max_steps):
+        res = core.step(np.asarray(policy(_to_np(obs).astype(np.float32)), np.float64))
+        obs = res.obs
+        poses.append(core.backend.get_qpos(0).copy())
+        if bool(_to_np(res.terminated | res.truncated)[0]):
+            break
+    return bool(_to_np(res.success)[0]), cam, poses
+
+
 def record_video(
     policy: PolicyFn,
     task: str | TaskSpec,
@@ -53,17 +68,10 @@ def record_video(
             for robot, bank in zip(chosen, task_banks(spec, chosen, "eval"), strict=True):
                 _, core = make_core(spec, 1, split="eval", robots=[robot], banks=[bank], seed=0)
                 for k in range(min(episodes, len(bank))):
-                    obs = core.reset([0], robots=[0], bank_index=[k])
-                    cam = _camera(robot, core.backend.get_qpos(0))
-                    renderer, frame = render_frame(robot, core.backend.get_qpos(0), renderer, camera=cam)
-                    writer.append_data(frame)
-                    for _ in range(core.sem.max_steps):
-                        res = core.step(np.asarray(policy(_to_np(obs).astype(np.float32)), np.float64))
-                        obs = res.obs
-                        renderer, frame = render_frame(robot, core.backend.get_qpos(0), renderer, camera=cam)
+                    _, cam, poses = _rollout(core, robot, policy, k)
+                    for q in poses:
+                        renderer, frame = render_frame(robot, q, renderer, camera=cam)
                         writer.append_data(frame)
-                        if bool(_to_np(res.terminated | res.truncated)[0]):
-                            break
                     for _ in range(fps // 2):  # hold the last frame for half a second
                         writer.append_data(frame)
                 renderer.close()  # the next robot has another model
@@ -90,32 +98,18 @@ def record_strip(
     """A picture of the get-up: ``rows`` evaluation episodes of the first evaluation robot (the first
     bank states among the first 20 that the policy stands up from, else the first states) at
     ``times_s``, one row each."""
-    from PIL import Image
+    from getup_bench.robots.render import image_format, render_frame, write_image
 
-    from getup_bench.robots.render import IMAGE_FORMATS, render_frame
-
-    fmt = IMAGE_FORMATS.get(Path(path).suffix.lower())
-    if fmt is None:
-        raise ValueError(f"picture {path}: use one of {', '.join(IMAGE_FORMATS)}")
+    image_format(path)  # refused before any episode runs
     spec = resolve_spec(task)
     robot = task_robots(spec, "eval")[0]
     bank = task_banks(spec, [robot], "eval")[0]
     _, core = make_core(spec, 1, split="eval", robots=[robot], banks=[bank], seed=0)
     wanted = sorted({round(t / core.sem.control_dt) for t in times_s})
-    episodes = []  # (succeeded, camera, {step: qpos})
+    episodes = []  # (succeeded, camera, poses)
     try:
         for k in range(min(len(bank), 20)):
-            obs = core.reset([0], robots=[0], bank_index=[k])
-            cam = _camera(robot, core.backend.get_qpos(0))
-            qs = {0: core.backend.get_qpos(0).copy()}
-            for step in range(1, core.sem.max_steps + 1):
-                res = core.step(np.asarray(policy(_to_np(obs).astype(np.float32)), np.float64))
-                obs = res.obs
-                if step in wanted:
-                    qs[step] = core.backend.get_qpos(0).copy()
-                if bool(_to_np(res.terminated | res.truncated)[0]):
-                    break
-            episodes.append((bool(_to_np(res.success)[0]), cam, qs))
+            episodes.append(_rollout(core, robot, policy, k))
             if sum(ok for ok, _, _ in episodes) >= rows:
                 break
     finally:
@@ -123,19 +117,13 @@ def record_strip(
     chosen = [e for e in episodes if e[0]][:rows] or episodes[:rows]
     renderer, lines = None, []
     try:
-        for _, cam, qs in chosen:
-            last = qs[max(qs)]  # an episode that ended early holds its last pose
+        for _, cam, poses in chosen:
             frames = []
-            for step in wanted:
-                renderer, frame = render_frame(robot, qs.get(step, last), renderer, size, size, camera=cam)
+            for step in wanted:  # an episode that ended early holds its last pose
+                renderer, frame = render_frame(robot, poses[min(step, len(poses) - 1)], renderer, size, size, camera=cam)
                 frames.append(frame)
             lines.append(np.concatenate(frames, axis=1))
     finally:
         if renderer is not None:
             renderer.close()
-    grid = np.concatenate(lines, axis=0)
-    import io
-
-    buf = io.BytesIO()
-    Image.fromarray(grid).save(buf, format=fmt)
-    return atomic_write_bytes(path, buf.getvalue())
+    return write_image(path, np.concatenate(lines, axis=0))

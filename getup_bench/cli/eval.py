@@ -19,7 +19,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from getup_bench.robots.robot import RobotModelError
     from getup_bench.tasks.registry import UnknownTaskError
 
-    policy, task = args.policy, args.task
+    policy, task, seed, assets = args.policy, args.task, args.seed, args.assets
     if policy.startswith("zoo:"):
         from getup_bench.leaderboard import store, zoo
 
@@ -28,23 +28,30 @@ def cmd_eval(args: argparse.Namespace) -> int:
         except store.LeaderboardError as exc:
             raise CliError(str(exc)) from None
         policy, task = str(z.path), task or z.entry["task"]["id"]
-        args.seed = z.seed if args.seed is None else args.seed
-        args.assets = args.assets or z.entry["task"]["assets"]
+        seed = z.seed if seed is None else seed
+        assets = assets or z.entry["task"]["assets"]
         print(f"{args.policy}: seed {z.seed} of entry {z.entry['entry_id']} ({z.entry['task']['id']})", file=sys.stderr)
     if task is None:
         raise CliError("--task is required (it defaults to the entry's task only for zoo: policies)")
+    if args.picture:
+        from getup_bench.robots.render import image_format
+
+        try:
+            image_format(args.picture)
+        except RenderError as exc:
+            raise CliError(f"--picture: {exc}") from None
     try:
         result = evaluate_file(
             policy,
             task,
             action_scale=args.action_scale,
-            seed=args.seed or 0,
+            seed=seed or 0,
             episodes=args.eval_episodes,
             video=Path(args.video) if args.video else None,
             picture=Path(args.picture) if args.picture else None,
             out=Path(args.out) if args.out else None,
             log=lambda msg: print(msg, file=sys.stderr),
-            assets=args.assets,
+            assets=assets,
         )
     except (AgentError, UnknownTaskError, ResultError, RobotModelError) as exc:
         raise CliError(str(exc)) from None

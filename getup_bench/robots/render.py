@@ -132,17 +132,28 @@ def render_png(
 ) -> Path:
     """Render ``robot`` offscreen and write the image atomically, in the format its extension names
     (.png, .jpg/.jpeg, .webp; anything else is a :class:`RenderError`); returns the path."""
+    image_format(path)  # before rendering
+    return write_image(path, render_array(robot, qpos, width, height))
+
+
+def image_format(path: str | os.PathLike) -> str:
+    """The PIL format ``path``'s extension names; :class:`RenderError` for any other extension."""
+    fmt = IMAGE_FORMATS.get(Path(path).suffix.lower())
+    if fmt is None:
+        raise RenderError(f"{path}: unknown image type; end the file name in {', '.join(IMAGE_FORMATS)}")
+    return fmt
+
+
+def write_image(path: str | os.PathLike, rgb: np.ndarray) -> Path:
+    """Write an RGB array atomically in the format ``path``'s extension names."""
     import io
 
     from PIL import Image
 
     from getup_bench._io import atomic_write_bytes
 
-    fmt = IMAGE_FORMATS.get(Path(path).suffix.lower())
-    if fmt is None:
-        raise RenderError(f"{path}: unknown image type; end the file name in {', '.join(IMAGE_FORMATS)}")
     buf = io.BytesIO()
-    Image.fromarray(render_array(robot, qpos, width, height)).save(buf, format=fmt)
+    Image.fromarray(rgb).save(buf, format=image_format(path))
     return atomic_write_bytes(path, buf.getvalue())
 
 
