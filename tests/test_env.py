@@ -7,11 +7,12 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from getup_bench import robots as robot_lib
-from getup_bench.eval.evaluate import evaluate_policy
+from getup_bench.eval.evaluate import breakdown, evaluate_policy, outcomes
 from getup_bench.robots.robot import PITCH_DOFS
 from getup_bench.tasks import semantics as sem
-from getup_bench.tasks.banks import generate_bank, load_or_build
-from getup_bench.tasks.envs import GetUpEnv, GetUpVectorEnv, make_core
+from getup_bench.tasks.banks import POSTURES, bank_summary, generate_bank, load_or_build
+from getup_bench.tasks.envs import GetUpEnv, GetUpVectorEnv, make_core, task_banks
+from getup_bench.tasks.registry import get_spec
 
 TINY = {"train_bank_size": 32}
 
@@ -138,10 +139,41 @@ def _specialist(name: str) -> str:
 
 
 def test_zero_action_scores_about_zero_on_the_evaluation_bank():
-    results = evaluate_policy(lambda obs: np.zeros((obs.shape[0], 5)), "GetUp-Wolfgang-v0")
+    results = evaluate_policy(lambda obs: np.zeros((obs.shape[0], 5)), "GetUp-Wolfgang-v0", by_posture=True)
     r = results["wolfgang"]
     assert r["episodes"] == 100 and r["success_rate"] <= 0.03
     assert len(r["bank_hash"]) == 16
+    # the breakdown covers every state once, postured as the bank summary counts them
+    b = r["breakdown"]
+    wolfgang = robot_lib.builtin("wolfgang")
+    summary = bank_summary(wolfgang, task_banks(get_spec("GetUp-Wolfgang-v0"), [wolfgang], "eval")[0])
+    for posture in POSTURES:
+        assert sum(b[posture].values()) == round(100 * summary[posture])
+    assert sum(b[p]["stood"] for p in POSTURES) == r["successes"]
+    assert sum(b[p]["low"] for p in POSTURES) >= 90  # a zero action leaves the robot lying
+
+
+def test_episode_outcomes_class_how_each_episode_ended():
+    ep = {
+        "success": np.array([True, False, False, False, False]),
+        "terminated": np.array([False, False, False, True, False]),
+        "final_relative_height": np.array([0.95, 0.62, 0.1, 0.7, 1.3]),
+    }
+    assert outcomes(ep).tolist() == ["stood", "half_up", "low", "terminated", "other"]
+    start = np.array(["prone", "supine", "supine", "prone", "side_or_other"])
+    b = breakdown(start, outcomes(ep))
+    assert b["prone"] == {"stood": 1, "half_up": 0, "low": 0, "terminated": 1, "other": 0}
+    assert b["supine"]["half_up"] == b["supine"]["low"] == 1
+
+
+def test_core_reports_the_true_relative_head_height_that_success_uses():
+    spec, core = make_core("GetUp-Sigmaban-v2", 8, split="eval", seed=0, progress=False)
+    core.reset(np.arange(8), robots=np.zeros(8, dtype=np.int64), bank_index=np.arange(8))
+    for _ in range(3):
+        res = core.step(np.zeros((8, 5)))
+    band = np.abs(core.relative_head_height - 1.0) < sem.V2.success_band
+    assert np.array_equal(band & ~res.terminated, res.success)
+    assert np.all(np.abs(core.pitch) < np.pi)
 
 
 def test_banks_rebuild_bit_identically_and_splits_are_disjoint():

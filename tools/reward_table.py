@@ -6,9 +6,11 @@ action, smoothness and collision terms then add their maximum, 0.25):
 * lying: the median over the robot's 100 evaluation start states (head height and trunk pitch of
   each state as it lies);
 * sitting upright: head at 0.6 of the nominal standing height H, trunk upright;
-* standing: the nominal pose (its head height and trunk pitch).
+* standing: the nominal pose (its head height and trunk pitch);
+* leaning forward: head at 0.45 H, trunk pitched 45° forward, the posture a robot passes through
+  between sitting and standing (its "dip" is sitting minus leaning: what the rise first costs).
 
-Prints the markdown table of docs/task-v2.md.
+Prints the markdown tables of docs/task-v2.md.
 
     .venv/bin/python tools/reward_table.py
 """
@@ -24,6 +26,7 @@ from getup_bench.tasks.envs import task_banks
 from getup_bench.tasks.registry import ROBOT_TOKENS, ROBOTS, get_spec
 
 SITTING = 0.6  # head height of "sitting upright", as a fraction of H
+LEANING = (0.45, np.deg2rad(45.0))  # head height (fraction of H) and trunk pitch of "leaning forward"
 
 
 def pose_h_pitch(robot, qpos: np.ndarray) -> tuple[float, float]:
@@ -58,7 +61,8 @@ def rows() -> list[dict]:
             lie = float(np.median([step_reward(h, p, H, s) for h, p in lying]))
             sit = step_reward(SITTING * H, 0.0, H, s)
             up = step_reward(*stand, H, s)
-            row[s.version] = (lie, sit, up)
+            lean = step_reward(LEANING[0] * H, LEANING[1], H, s)
+            row[s.version] = (lie, sit, up, lean)
         out.append(row)
     return out
 
@@ -70,8 +74,17 @@ def main() -> None:
     for r in table:
         cells = [f"{r['H']:.3f}"]
         for v in ("v1", "v2"):
-            lie, sit, up = r[v]
+            lie, sit, up, _ = r[v]
             cells += [f"{lie:.2f}", f"{sit:.2f}", f"{up:.2f}", f"**{up - sit:.2f}**"]
+        print(f"| {r['robot']} | " + " | ".join(cells) + " |")
+    print()
+    print("| robot | v1 sitting | v1 leaning | v1 dip | v2 sitting | v2 leaning | v2 dip |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for r in table:
+        cells = []
+        for v in ("v1", "v2"):
+            _, sit, _, lean = r[v]
+            cells += [f"{sit:.2f}", f"{lean:.2f}", f"**{sit - lean:.2f}**"]
         print(f"| {r['robot']} | " + " | ".join(cells) + " |")
 
 

@@ -6,15 +6,36 @@ from collections.abc import Callable
 
 import numpy as np
 
+from getup_bench.tasks.banks import POSTURES, postures, start_poses
 from getup_bench.tasks.core import _to_np
 from getup_bench.tasks.envs import make_core, resolve_spec, task_banks, task_robots
 from getup_bench.tasks.spec import TaskSpec
 
 PolicyFn = Callable[[np.ndarray], np.ndarray]  # obs (N, 27) float32 -> actions (N, 5) rad/s
 
+# How an episode ended: standing (success), half up (head 0.4-0.8 H: sitting or kneeling),
+# low (head below 0.4 H: lying or on all fours), terminated (tipped over or spun), or other
+# (head above 1.2 H, which only a tall jump gives).
+OUTCOMES = ("stood", "half_up", "low", "terminated", "other")
+HALF_UP = 0.4  # head height, as a fraction of H, above which a failed episode is "half up"
+
+
+def outcomes(ep: dict) -> np.ndarray:
+    """The :data:`OUTCOMES` name of each episode of :func:`run_episodes`."""
+    h = ep["final_relative_height"]
+    kind = np.where(h < HALF_UP, "low", np.where(h < 0.8, "half_up", "other"))
+    kind = np.where(ep["terminated"], "terminated", kind)
+    return np.where(ep["success"], "stood", kind)
+
+
+def breakdown(start: np.ndarray, end: np.ndarray) -> dict[str, dict[str, int]]:
+    """``{start posture: {outcome: episodes}}`` from per-episode posture and outcome names."""
+    return {p: {o: int(np.sum((start == p) & (end == o))) for o in OUTCOMES} for p in POSTURES}
+
 
 def run_episodes(core, policy: PolicyFn, bank_index: np.ndarray, on_step=None) -> dict:
-    """Run one episode per bank state of a single-robot core; returns per-episode arrays."""
+    """Run one episode per bank state of a single-robot core; returns per-episode arrays (and
+    the true relative head height and trunk pitch at each episode's last step)."""
     n = core.backend.num_envs
     ids = np.arange(n)
     obs = core.reset(ids, robots=np.zeros(n, dtype=np.int64), bank_index=bank_index)
@@ -23,6 +44,9 @@ def run_episodes(core, policy: PolicyFn, bank_index: np.ndarray, on_step=None) -
     tts = np.full(n, np.nan)
     unstable = np.zeros(n, dtype=bool)
     episode_return = np.zeros(n)
+    terminated = np.zeros(n, dtype=bool)
+    final_height = np.zeros(n)
+    final_pitch = np.zeros(n)
     for _ in range(core.sem.max_steps):
         action = np.asarray(policy(_to_np(obs).astype(np.float32)), dtype=np.float64)
         res = core.step(action)
@@ -34,11 +58,17 @@ def run_episodes(core, policy: PolicyFn, bank_index: np.ndarray, on_step=None) -
         success[ended] = _to_np(res.success)[ended]
         tts[ended] = _to_np(res.time_to_stand)[ended]
         unstable[ended] = _to_np(res.unstable)[ended]
+        terminated[ended] = _to_np(res.terminated)[ended]
+        final_height[ended] = _to_np(core.relative_head_height)[ended]
+        final_pitch[ended] = _to_np(core.pitch)[ended]
         done |= ended
         obs = res.obs
         if done.all():
             break
-    return {"success": success, "time_to_stand": tts, "unstable": unstable, "return": episode_return}
+    return {
+        "success": success, "time_to_stand": tts, "unstable": unstable, "return": episode_return,
+        "terminated": terminated, "final_relative_height": final_height, "final_pitch": final_pitch,
+    }  # fmt: skip
 
 
 def evaluate_policy(
@@ -49,10 +79,12 @@ def evaluate_policy(
     backend: str = "mujoco",
     device: str | None = None,
     assets: str | None = None,
+    by_posture: bool = False,
 ) -> dict[str, dict]:
     """Deterministic evaluation on the evaluation bank of each eval robot (100 states each in v0).
 
-    Returns ``{robot: {success_rate, successes, episodes, time_to_stand_mean_s, bank_hash}}``.
+    Returns ``{robot: {success_rate, successes, episodes, time_to_stand_mean_s, bank_hash}}``;
+    ``by_posture`` adds ``breakdown``: episodes per start posture and outcome (:func:`breakdown`).
     """
     spec = resolve_spec(task, assets)
     all_robots = task_robots(spec, "eval")
@@ -79,4 +111,7 @@ def evaluate_policy(
             "unstable_episodes": int(ep["unstable"].sum()),
             "bank_hash": bank.hash,
         }
+        if by_posture:
+            start = postures(start_poses(robot, bank)[0][:n])
+            results[robot.base_name]["breakdown"] = breakdown(start, outcomes(ep))
     return results

@@ -366,17 +366,25 @@ def with_standing_share(robot: Robot, bank: Bank, share: float) -> Bank:
                 bank.qpos[order], bank.ctrl[order])  # fmt: skip
 
 
+POSTURES = ("prone", "supine", "side_or_other")
+POSTURE_PITCH = np.deg2rad(30.0)  # trunk pitch beyond which a state is prone (+) or supine (-)
+
+
+def postures(pitch: np.ndarray) -> np.ndarray:
+    """The :data:`POSTURES` name of each trunk pitch."""
+    return np.where(pitch > POSTURE_PITCH, POSTURES[0], np.where(pitch < -POSTURE_PITCH, POSTURES[1], POSTURES[2]))
+
+
 def bank_summary(robot: Robot, bank: Bank) -> dict:
     """Shares of prone/supine/side states and the head-height distribution of a bank."""
     pitch, heights = start_poses(robot, bank)
     above = heights[heights > -10]
+    kind = postures(pitch)
     return {
         "robot": robot.name,
         "states": len(bank),
         "bank_hash": bank.hash,
-        "prone": float(np.mean(pitch > np.deg2rad(30))),
-        "supine": float(np.mean(pitch < -np.deg2rad(30))),
-        "side_or_other": float(np.mean(np.abs(pitch) <= np.deg2rad(30))),
+        **{name: float(np.mean(kind == name)) for name in POSTURES},
         "head_below_feet": float(np.mean(heights == -10)),
         "head_height_p5_p50_p95": [float(x) for x in np.percentile(above, [5, 50, 95])]
         if above.size

@@ -129,6 +129,9 @@ class GetUpCore:
         self.steps = xp.zeros(n, dtype=xp.int64, device=dev) if _is_torch(xp) else np.zeros(n, np.int64)
         self.stand = self.steps > 0
         self.stand_step = self.steps * 0
+        # The true (undelayed) head height as a fraction of H and trunk pitch after the last step.
+        self.relative_head_height = zeros(n)
+        self.pitch = zeros(n)
         # On CUDA, non-finite actions are checked one step late (no host wait per step): the step
         # that gets them holds those envs' targets and the next step (or check_actions) raises.
         self.lag_action_check = _is_torch(xp) and str(dev).startswith("cuda")
@@ -294,6 +297,7 @@ class GetUpCore:
         rew = xp.where(ok, rew, xp.zeros_like(rew))
         self.ctrl = target
         self.prev_action = action
+        self.relative_head_height, self.pitch = h / nominal, pitch
         if self.lag_action_check:  # the previous step's actions, long since on the host
             self._check_actions(keep=1, detected=f"step {self._nsteps}")
         return StepResult(obs, rew, terminated, truncated, success, tts, ~ok)

@@ -1,0 +1,69 @@
+"""Success by start posture, and how the failed episodes end, for policies on a task's evaluation banks.
+
+Each LABEL=POLICY is a zoo reference (``zoo:<entry>[:s<seed>]``), an exported ``.onnx`` policy or
+an SB3 training checkpoint (``seed-K/checkpoint.zip``, of ``--agent``). Every evaluation state is
+classed by its trunk pitch (prone > 30°, supine < -30°, else side or other) and every episode by
+how it ends (stood; half up: head 0.4-0.8 H, sitting or kneeling; low: head below 0.4 H;
+terminated). Prints a markdown table; ``--out`` keeps the counts as JSON.
+
+    .venv/bin/python tools/posture_breakdown.py --task GetUp-Sigmaban-v2 s2=zoo:e9fecebd:s2
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import torch
+
+from getup_bench.agents.base import get_agent
+from getup_bench.eval.evaluate import OUTCOMES, evaluate_policy
+from getup_bench.leaderboard import onnx_policy, zoo
+from getup_bench.tasks.banks import POSTURES
+from getup_bench.tasks.registry import get_spec
+
+
+def load(ref: str, agent: str):
+    """A policy function (obs -> actions) for a zoo reference, an ONNX file or a checkpoint."""
+    path = str(zoo.resolve(ref).path) if ref.startswith("zoo:") else ref
+    if path.endswith(".onnx"):
+        return onnx_policy.load_policy(onnx_policy.read_onnx_bytes(path))
+    return get_agent(agent).policy_class.load(path)
+
+
+def table(rows: dict[str, dict]) -> list[str]:
+    fails = [o for o in OUTCOMES if o != "stood"]
+    head = ["policy", "robot", *(f"{p} stood" for p in POSTURES), *(f"failed: {o}" for o in fails)]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for label, per_robot in rows.items():
+        for robot, r in per_robot.items():
+            b = r["breakdown"]
+            stood = [f"{b[p]['stood']}/{sum(b[p].values())}" for p in POSTURES]
+            failed = [str(sum(b[p][o] for p in POSTURES)) for o in fails]
+            lines.append("| " + " | ".join([label, robot, *stood, *failed]) + " |")
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--task", required=True)
+    ap.add_argument("--agent", default="crossq", choices=("crossq", "sac", "tqc"), help="of checkpoint.zip files")
+    ap.add_argument("--out", help="write the counts here as JSON")
+    ap.add_argument("policies", nargs="+", metavar="LABEL=POLICY")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    spec = get_spec(args.task)
+    rows = {}
+    for item in args.policies:
+        label, _, ref = item.partition("=")
+        rows[label] = evaluate_policy(load(ref or label, args.agent), spec, by_posture=True)
+    print("\n".join(table(rows)))
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump({"task": args.task, "spec_hash": spec.hash, "rows": rows}, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
