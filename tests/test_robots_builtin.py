@@ -9,8 +9,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from getup_bench.robots import BUILTIN_ROBOTS, Robot, build_robot, builtin, sample_morphology
-from getup_bench.robots.params import BUILTIN_PARAMS
+from getup_bench.robots import BUILTIN_ROBOTS, Robot, build_robot, builtin, load, revisions, sample_morphology
+from getup_bench.robots.params import BUILTIN_PARAMS, BUILTIN_REVISIONS
 from getup_bench.robots.robot import PITCH_DOFS, head_height_at
 
 PRIMITIVES = {
@@ -22,6 +22,21 @@ SEGMENTS = {
     "upper_arm_shoulder_pitch_to_elbow_m": ("left_shoulder_pitch", "left_elbow"),
 }
 N_SAMPLES = 20
+# Every built-in model, revisions as name@revision.
+MODELS = tuple(name if rev == 1 else f"{name}@{rev}" for name in BUILTIN_ROBOTS for rev in revisions(name))
+# Pinned: a model hash names the banks and results of a model; a change here is a new revision.
+MODEL_HASHES = {
+    "bez1": "9175f350b4cca155",
+    "op3_rot": "0afb528333ee8389",
+    "bez2": "312cce795c623b8c",
+    "bez2@2": "97b4b384889a1ff0",
+    "bez3": "87f537429a96030e",
+    "sigmaban": "8e0f0b0067735fdd",
+    "wolfgang": "7d7e045ba4288d92",
+    "nugus": "bea0971f56a2dfce",
+}
+# The first morphologies of GetUp-Procedural-* (sample_morphology from default_rng(0)).
+PROCEDURAL_HASHES = ("831fbbcca749e319", "b9c14b3d33d8156e", "c335e70904a64860", "3cd4d6e6e8467c8d")
 
 
 def _id(m: mujoco.MjModel, kind, name: str) -> int:
@@ -115,6 +130,41 @@ def test_builtin_names_and_cache() -> None:
         builtin("asimo")
 
 
+def test_model_hashes_are_pinned() -> None:
+    assert {name: load(name).model_hash for name in MODELS} == MODEL_HASHES
+    rng = np.random.default_rng(0)
+    assert (
+        tuple(build_robot(sample_morphology(rng)).model_hash for _ in PROCEDURAL_HASHES) == PROCEDURAL_HASHES
+    )
+
+
+def test_revisions() -> None:
+    assert revisions("bez2") == (1, 2) and revisions("wolfgang") == (1,)
+    assert builtin("bez2", 1) is builtin("bez2") and load("bez2@2") is builtin("bez2", 2)
+    old, new = builtin("bez2"), builtin("bez2", 2)
+    assert (new.name, new.base_name, new.source, new.metadata["revision"]) == ("bez2", "bez2", "builtin", 2)
+    assert new.model_hash != old.model_hash
+    assert (
+        BUILTIN_REVISIONS["bez2", 2].hip_yaw_capsule is not None
+        and BUILTIN_PARAMS["bez2"].hip_yaw_capsule is None
+    )
+    # the same robot plus one capsule per hip-yaw link, mirror images of each other
+    assert new.model.ngeom == old.model.ngeom + 2
+    np.testing.assert_array_equal(new.model.body_mass, old.model.body_mass)
+    m = new.model
+    left, right = (_id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{s}_hip_yaw") for s in ("left", "right"))
+    assert (
+        m.body(m.geom_bodyid[left]).name == "left_hip_yaw"
+        and m.geom_type[left] == mujoco.mjtGeom.mjGEOM_CAPSULE
+    )
+    np.testing.assert_allclose(m.geom_pos[right], m.geom_pos[left] * [1, -1, 1])
+    np.testing.assert_allclose(m.geom_size[right], m.geom_size[left])
+    with pytest.raises(ValueError, match="has no revision 3; revisions: 1, 2"):
+        builtin("bez2", 3)
+    with pytest.raises(ValueError, match="has no revision 2; revisions: 1"):
+        builtin("wolfgang", 2)
+
+
 # -------------------------------------------------------------------------------------- fidelity
 
 
@@ -158,9 +208,9 @@ def test_fidelity(name: str, robot_figures: dict) -> None:
         assert not m.jnt_limited[j] or up["joint_limited"]
 
 
-@pytest.mark.parametrize("name", BUILTIN_ROBOTS)
+@pytest.mark.parametrize("name", MODELS)
 def test_model_structure(name: str) -> None:
-    robot = builtin(name)
+    robot = load(name)
     m = robot.model
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
@@ -191,20 +241,20 @@ def test_model_structure(name: str) -> None:
     np.testing.assert_allclose(again.qpos0, m.qpos0, rtol=1e-5, atol=1e-9)
 
 
-@pytest.mark.parametrize("name", BUILTIN_ROBOTS)
+@pytest.mark.parametrize("name", MODELS)
 def test_passive_stand(name: str) -> None:
-    _check_stands(builtin(name))
+    _check_stands(load(name))
 
 
-@pytest.mark.parametrize("name", BUILTIN_ROBOTS)
+@pytest.mark.parametrize("name", MODELS)
 def test_settles_from_lying(name: str) -> None:
-    _check_settles(builtin(name), seed=BUILTIN_ROBOTS.index(name))
+    _check_settles(load(name), seed=MODELS.index(name))
 
 
-@pytest.mark.parametrize("name", BUILTIN_ROBOTS)
+@pytest.mark.parametrize("name", MODELS)
 def test_mirror_symmetry(name: str) -> None:
     """The same ctrl on left and right pitch actuators gives a mirror-symmetric pose (in the air)."""
-    robot = builtin(name)
+    robot = load(name)
     m = robot.model
     lo, hi = m.actuator_ctrlrange[robot.pitch_actuators[0]].T  # bez3: upstream range, not enforced
     np.testing.assert_array_equal(

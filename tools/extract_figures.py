@@ -1,7 +1,9 @@
 """Derive the built-in robot parameters from the upstream UHG models (dev tool, not part of the package).
 
 Reads ``../shared/robots/uhg/<robot>.xml`` at run time and prints the ``BUILTIN_PARAMS`` literals for
-``getup_bench/robots/params.py``. Only figures (numbers) are carried over, never model text.
+``getup_bench/robots/params.py``. Only figures (numbers) are carried over, never model text. The revised
+models of ``BUILTIN_REVISIONS`` are not printed here (their comment there says where their figures
+come from).
 
     .venv/bin/python tools/extract_figures.py > /tmp/params_literals.py
 """

@@ -1,7 +1,8 @@
 """Build a parametric kid-size humanoid (:class:`RobotParams`) as a MuJoCo model with MjSpec.
 
-The model has primitive collision geometry only (boxes and capsules, 12 geoms plus the floor), a free
-joint on the trunk, MuJoCo position servos, and the canonical names of :mod:`getup_bench.robots.robot`.
+The model has primitive collision geometry only (boxes and capsules, 12 geoms plus the floor; 14 with
+the optional hip-yaw capsules), a free joint on the trunk, MuJoCo position servos, and the canonical
+names of :mod:`getup_bench.robots.robot`.
 At qpos0 (all hinges 0) it stands upright with the soles on the floor.
 """
 
@@ -155,7 +156,12 @@ def build_spec(p: RobotParams) -> mujoco.MjSpec:
             return body
 
         # leg
-        hip = link(link(trunk, "hip_yaw", "hip_yaw"), "hip_roll", "hip_roll")
+        hip_yaw = link(trunk, "hip_yaw", "hip_yaw")
+        if (cap := p.hip_yaw_capsule) is not None:
+            _capsule(
+                hip_yaw, f"{side}_hip_yaw", _mirror(cap.start, sy), _mirror(cap.end, sy), cap.radius, rgba
+            )
+        hip = link(hip_yaw, "hip_roll", "hip_roll")
         thigh = link(hip, "thigh", "hip_pitch")
         _capsule(thigh, f"{side}_thigh", (0, 0, 0), _mirror(p.shank.pos, sy), p.thigh_radius, rgba)
         shank = link(thigh, "shank", "knee")

@@ -90,7 +90,8 @@ def load(
     assets_dir: str | os.PathLike | None = None,
     primitive_substitutes: bool = False,
 ) -> Robot:
-    """Load ``"uhg:<robot>"``, a built-in robot name, or an MJCF file path as a standardized Robot.
+    """Load ``"uhg:<robot>"``, a built-in robot name (``"bez2@2"``: its revision 2), or an MJCF file
+    path as a standardized Robot.
 
     ``name_map`` renames the model's actuators, sites, sensors (and the floor geom) to the canonical
     names, e.g. ``{"imu_site": "imu", "l_knee": "left_knee"}``. ``assets_dir`` is the folder holding the
@@ -109,10 +110,11 @@ def load(
         from getup_bench.robots import BUILTIN_ROBOTS as builtins
         from getup_bench.robots import builtin
 
-        if text in builtins:
+        base, at, rev = text.partition("@")
+        if base in builtins and (not at or rev.isdigit()):
             if name_map or primitive_substitutes:
                 raise ValueError(f"name_map/primitive_substitutes do not apply to built-in robot {text!r}")
-            return builtin(text)
+            return builtin(base, int(rev) if at else None)
         if not Path(text).exists():
             known = ", ".join([*builtins, *(UHG_PREFIX + r for r in UHG_ROBOTS)])
             raise MissingAssetError(f"unknown robot {text!r}: not a file; known robots: {known}")

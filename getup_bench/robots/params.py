@@ -30,7 +30,7 @@ upstream figures.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 Vec3 = tuple[float, float, float]
 Range = tuple[float, float]
@@ -95,6 +95,15 @@ class Box:
 
 
 @dataclass(frozen=True)
+class Capsule:
+    """A capsule between two points of a body frame."""
+
+    start: Vec3
+    end: Vec3
+    radius: float
+
+
+@dataclass(frozen=True)
 class Dofs:
     """The actuated joints; ``None`` where the robot lacks the DoF."""
 
@@ -142,6 +151,9 @@ class RobotParams:
     forearm_radius: float  # capsule from the elbow to the hand point
     dofs: Dofs
     sole_pitch: float = 0.0  # sole frame pitch (rad) at qpos0; nugus: 0.2, it stands on its toes there
+    # Optional collision capsule on the hip-yaw link (left side, in its frame). Left out of the repr, so
+    # that the names of sampled morphologies (a digest of their repr) do not depend on the field.
+    hip_yaw_capsule: Capsule | None = field(default=None, repr=False)
 
     @property
     def n_actuators(self) -> int:
@@ -856,5 +868,20 @@ BUILTIN_PARAMS: dict[str, RobotParams] = {
             head_pitch=Dof(servo=MX64_14, ctrlrange=(0.0, 1.5708)),
         ),
         sole_pitch=0.2,
+    ),
+}
+
+
+# Revised built-in models: (robot, revision) -> params. Revision 1 of every robot is BUILTIN_PARAMS,
+# which stays as it is (the sampler blends it); newer task versions name the revisions they use.
+#
+# bez2 revision 2 adds the hip-yaw bracket (upstream's hip_side body), which revision 1 lacks, so a
+# fallen bez2 rests on its hips rather than on the trunk box. The capsule is measured from the convex
+# hull of the upstream hip_side mesh in the hip-yaw frame (x -84..40 mm, y +-13 mm, z -42..0 mm): its
+# axis runs along x at mid height, its radius is half the hull's height.
+BUILTIN_REVISIONS: dict[tuple[str, int], RobotParams] = {
+    ("bez2", 2): replace(
+        BUILTIN_PARAMS["bez2"],
+        hip_yaw_capsule=Capsule(start=(-0.075, 0.0, -0.021), end=(0.031, 0.0, -0.021), radius=0.021),
     ),
 }
