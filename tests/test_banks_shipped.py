@@ -42,8 +42,8 @@ def test_pins_cover_every_builtin_robot_and_the_current_generator():
         "the bank generator changed: rerun tools/ship_banks.py (and tools/ship_banks.py --check)"
     )
     b = BankSpec()
-    for name in robot_lib.BUILTIN_ROBOTS:
-        robot = robot_lib.builtin(name)
+    for name, rev in [(n, r) for n in robot_lib.BUILTIN_ROBOTS for r in robot_lib.revisions(n)]:
+        robot = robot_lib.builtin(name, rev)
         for split, seed, size, gen in (
             ("train", b.train_seed, b.train_size, b.train_generator),
             ("eval", b.eval_seed, b.eval_size, b.eval_generator),
@@ -53,10 +53,22 @@ def test_pins_cover_every_builtin_robot_and_the_current_generator():
             assert B.load_or_build(robot, split, seed, size, gen).hash == pinned
 
 
-def test_a_shipped_evaluation_bank_regenerates_to_its_pinned_hash():
-    robot, b = robot_lib.builtin("sigmaban"), BankSpec()
+@pytest.mark.parametrize("name, revision", [("sigmaban", None), ("bez2", 2)])
+def test_a_shipped_evaluation_bank_regenerates_to_its_pinned_hash(name, revision):
+    robot, b = robot_lib.builtin(name, revision), BankSpec()
     bank = B.generate_bank(robot, b.eval_size, b.eval_seed, "eval", b.eval_generator)
     assert bank.hash == B.pinned_hash(robot, "eval", b.eval_seed, b.eval_size, b.eval_generator)
+
+
+def test_bez2_revisions_have_their_own_banks():
+    b = BankSpec()
+    keys = {
+        B.bank_key(robot_lib.builtin("bez2", r), "eval", b.eval_seed, b.eval_size, b.eval_generator)
+        for r in (1, 2)
+    }
+    assert len(keys) == 2 and all(k in B.pinned_banks()["banks"] for k in keys)
+    assert B.bank_hash(get_spec("GetUp-Bez2-v1"), "bez2") != B.bank_hash(get_spec("GetUp-Bez2-v0"), "bez2")
+    assert B.bank_hash(get_spec("GetUp-All-v2"), "bez2") == B.bank_hash(get_spec("GetUp-Bez2-v1"), "bez2")
 
 
 def _rewrite(path, **arrays):

@@ -68,7 +68,15 @@ GOLDEN_HASHES = {
     "GetUp-All-v0": "760fe403948cc844",
     "GetUp-Scale-Sigmaban-k3-v0": "54048b0e0679ae10",
     "GetUp-Procedural-v0": "03a0bba9fc7c9a85",
+    "GetUp-Wolfgang-v1": "d63d7d6feb1e0276",
+    "GetUp-Sigmaban-v2": "9b7f293a410fa3ad",
+    # v1/v2 tasks with bez2 run its revision 2 (re-pinned when it came)
+    "GetUp-Bez2-v1": "06f650148702fe7f",
+    "GetUp-All-v1": "389f0eaa909cf6f6",
+    "GetUp-Procedural-v2": "979b67b06e527e9f",
 }
+# The same tasks on the official models (revisions of the built-ins do not apply there).
+GOLDEN_UHG_HASHES = {"GetUp-Bez2-v1": "dd26dd979dbdccc0", "GetUp-All-v1": "b122a32f4064790b"}
 
 
 def _python(code: str) -> str:
@@ -94,8 +102,34 @@ def test_newer_versions_change_only_the_semantics():
             continue
         v = spec.semantics
         old = TASKS[task_id.removesuffix(f"-{v}") + "-v0"]
-        assert dataclasses.replace(spec, id=old.id, semantics="v0") == old
+        assert dataclasses.replace(spec, id=old.id, semantics="v0", builtin_revisions=()) == old
         assert spec.hash != old.hash
+
+
+def test_newer_versions_run_bez2_revision_2_on_the_builtin_models():
+    for task_id, spec in TASKS.items():
+        has_bez2 = "bez2" in {*spec.train_robots, *spec.eval_robots}
+        want = (("bez2", 2),) if has_bez2 and spec.semantics != "v0" else ()
+        assert spec.builtin_revisions == want, task_id
+        assert spec.revision("bez2") == (2 if want else None)
+        uhg = spec.with_assets("uhg")  # revisions are for the built-in models only
+        assert uhg.revision("bez2") is None
+        assert uhg.hash == dataclasses.replace(uhg, builtin_revisions=()).hash
+        assert uhg.with_assets("builtin") == spec
+    assert {i: get_spec(i, assets="uhg").hash for i in GOLDEN_UHG_HASHES} == GOLDEN_UHG_HASHES
+
+
+def test_task_robots_follow_the_revisions():
+    from getup_bench.robots import builtin
+    from getup_bench.tasks.envs import task_robots
+
+    assert task_robots(get_spec("GetUp-Bez2-v1"), "eval") == [builtin("bez2", 2)]
+    assert task_robots(get_spec("GetUp-Bez2-v2"), "train") == [builtin("bez2", 2)]
+    assert task_robots(get_spec("GetUp-Bez2-v0"), "eval") == [builtin("bez2")]
+    spec = get_spec("GetUp-LOO-Wolfgang-v1")
+    want = [builtin(n, 2 if n == "bez2" else None) for n in spec.train_robots]
+    assert task_robots(spec, "train") == want and builtin("bez2", 2) in want
+    assert task_robots(get_spec("GetUp-Wolfgang-v1"), "eval") == [builtin("wolfgang")]
 
 
 def test_spec_hashes_unique_and_pinned():

@@ -1,12 +1,14 @@
 """Write the built-in robots' training and evaluation banks into the package and pin their hashes.
 
 Every built-in robot gets ``getup_bench/tasks/banks_data/<robot>-<split>.npz`` for the task specs'
-default bank settings (``BankSpec``), and ``pinned.json`` records each file's key, content hash
+default bank settings (``BankSpec``), each revised model (``BUILTIN_REVISIONS``)
+``<robot>-rev<n>-<split>.npz``, and ``pinned.json`` records each file's key, content hash
 and the generator fingerprint they were made with. Run it after changing a built-in model or the
 bank generator (the test suite fails until the shipped banks match both):
 
     .venv/bin/python tools/ship_banks.py            # build what the cache lacks, then ship
     .venv/bin/python tools/ship_banks.py --check    # rebuild from scratch and compare with the pins
+    .venv/bin/python tools/ship_banks.py --check --only bez2@2    # only some models
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import json
 import sys
 
 from getup_bench._io import atomic_write_bytes
-from getup_bench.robots import BUILTIN_ROBOTS, builtin
+from getup_bench.robots import BUILTIN_ROBOTS, builtin, revisions
 from getup_bench.tasks import banks as B
 from getup_bench.tasks.spec import BankSpec
 
@@ -44,12 +46,21 @@ def cached_or_built(robot, split: str) -> B.Bank:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="regenerate every bank and compare with the pins")
+    ap.add_argument(
+        "--only", nargs="+", metavar="ROBOT", help="with --check: only these models (name, or name@revision)"
+    )
     args = ap.parse_args(argv)
+    if args.only and not args.check:
+        ap.error("--only applies to --check (shipping writes the whole table)")
     pins = {"generator_fingerprint": B.generator_fingerprint(), "banks": {}}
     mismatched = []
     B.SHIPPED_DIR.mkdir(exist_ok=True)
-    for name in BUILTIN_ROBOTS:
-        robot = builtin(name)
+    models = [(name, rev) for name in BUILTIN_ROBOTS for rev in revisions(name)]
+    if args.only:
+        models = [m for m in models if f"{m[0]}@{m[1]}" in args.only or (m[1] == 1 and m[0] in args.only)]
+    for name, rev in models:
+        robot = builtin(name, rev)
+        stem = name if rev == 1 else f"{name}-rev{rev}"
         for split in ("train", "eval"):
             seed, size, generator = settings(split)
             key = B.bank_key(robot, split, seed, size, generator)
@@ -62,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{key}: {bank.hash} {status}")
                 continue
             bank = cached_or_built(robot, split)
-            file = f"{name}-{split}.npz"
+            file = f"{stem}-{split}.npz"
             atomic_write_bytes(B.SHIPPED_DIR / file, bank.to_bytes())
             pins["banks"][key] = {"file": file, "hash": bank.hash, "states": len(bank), "model_hash": robot.model_hash}
             print(f"{file}: {bank.hash} ({len(bank)} states)")

@@ -77,12 +77,18 @@ def _load(name: str, name_map=None, primitive_substitutes: bool = False):
 
 def collect_rows() -> list[Row]:
     """One row per built-in robot and per installed official robot."""
-    from getup_bench.robots import BUILTIN_ROBOTS, assets, builtin
+    from getup_bench.robots import BUILTIN_ROBOTS, assets, builtin, revisions
     from getup_bench.robots.loader import MissingAssetError, load
+    from getup_bench.tasks.registry import BUILTIN_REVISIONS
 
     rows: list[Row] = []
-    robots = [builtin(name) for name in BUILTIN_ROBOTS]
-    notes = [""] * len(robots)
+    robots, notes = [], []
+    for name in BUILTIN_ROBOTS:
+        for rev in revisions(name):
+            robots.append(builtin(name, rev))
+            used = ", ".join(v for v, revs in BUILTIN_REVISIONS.items() if revs.get(name) == rev)
+            note = f"{name}@{rev}, revision {rev}" + (f" (tasks {used})" if used else "")
+            notes.append("" if rev == 1 else note)
     for r in assets.installed_robots():
         try:
             robots.append(load(f"uhg:{r}"))
@@ -134,7 +140,8 @@ def describe(robot) -> str:
     """Human-readable description: actuators with ctrl ranges and gains, sites, mass, height."""
     m = robot.model
     lines = [
-        f"{robot.name}  (source: {robot.source})",
+        f"{robot.name}  (source: {robot.source}"
+        + (f", revision {robot.metadata['revision']})" if robot.metadata.get("revision") else ")"),
         f"  mass {robot.total_mass:.4f} kg; standing head height {robot.nominal_head_height:.4f} m; "
         f"nq {m.nq}, nv {m.nv}, nu {m.nu}; timestep {m.opt.timestep} s",
     ]

@@ -83,6 +83,13 @@ def _train(spec: TaskSpec) -> str:
     return _robots(spec.train_robots)
 
 
+def _revisions(spec: TaskSpec) -> str:
+    """The line naming the revised built-in models a task runs ('' if none)."""
+    revised = [(r, spec.revision(r)) for r, _ in spec.builtin_revisions]
+    text = ", ".join(f"{ROBOT_TOKENS.get(r, r)} revision {n}" for r, n in revised if n is not None)
+    return f"  robot models   {text}" if text else ""
+
+
 def _spec(task_id: str, assets: str | None = None) -> TaskSpec:
     try:
         return get_spec(task_id, assets=assets)
@@ -120,6 +127,7 @@ def describe(spec: TaskSpec) -> str:
         f"  {spec.description}" if spec.description else "",
         f"  spec hash      {spec.hash}",
         f"  assets         {spec.assets}",
+        _revisions(spec),
         f"  train robots   {_train(spec)}",
         f"  eval robots    {_robots(spec.eval_robots)}",
         f"  zero-shot      {_robots(spec.zero_shot_robots)}",

@@ -200,7 +200,8 @@ def pinned_eval_hashes(spec) -> dict[str, str]:
     b, out = spec.banks, {}
     for name in spec.eval_robots:
         if name in robot_lib.BUILTIN_ROBOTS:
-            h = pinned_hash(robot_lib.builtin(name), "eval", b.eval_seed, b.eval_size, b.eval_generator)
+            robot = robot_lib.builtin(name, spec.revision(name))
+            h = pinned_hash(robot, "eval", b.eval_seed, b.eval_size, b.eval_generator)
             if h is not None:
                 out[name] = h
     return out

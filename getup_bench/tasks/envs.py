@@ -43,11 +43,12 @@ def resolve_spec(task: str | TaskSpec, assets: str | None = None) -> TaskSpec:
 
 
 @functools.cache
-def _robot(name: str, assets: str) -> Robot:
+def _robot(name: str, assets: str, revision: int | None = None) -> Robot:
+    """Robot ``name`` of asset set ``assets``; ``revision`` picks a built-in model revision."""
     from getup_bench import robots
 
     if assets == "builtin":
-        return robots.builtin(name)
+        return robots.builtin(name, revision)
     from getup_bench.robots.loader import MissingAssetError
 
     try:
@@ -76,7 +77,7 @@ def task_robots(spec: TaskSpec, split: str) -> list[Robot]:
     if split == "train" and spec.procedural is not None:
         return list(_procedural_robots(spec.procedural.num_morphologies, spec.procedural.seed))
     names = spec.train_robots if split == "train" else spec.eval_robots
-    return [_robot(n, spec.assets) for n in names]
+    return [_robot(n, spec.assets, spec.revision(n)) for n in names]
 
 
 def default_train_bank_size(spec: TaskSpec) -> int:

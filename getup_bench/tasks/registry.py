@@ -51,6 +51,9 @@ DEPRECATED: dict[str, str] = {"v0": "v1"}  # deprecated version -> its successor
 # Control steps per episode: v1 and v2 keep the released code's 101 (its clock passes 5.0 s only
 # after the 101st step); v0 cut them at 100.
 EPISODE_STEPS: dict[str, int] = {"v0": 100, "v1": 101, "v2": 101}
+# Built-in model revisions of each task version ({robot: revision}; robots not named: revision 1).
+# Revision 2 of bez2 has the hip-yaw bracket that revision 1 lacks (getup_bench.robots.params).
+BUILTIN_REVISIONS: dict[str, dict[str, int]] = {"v1": {"bez2": 2}, "v2": {"bez2": 2}}
 VERSION_NOTES: dict[str, str] = {
     "v0": "deprecated: observation timing differs from the released code",
     "v1": "the paper's task, step for step the released environment",
@@ -126,8 +129,14 @@ def _build_version(v: str) -> list[TaskSpec]:
         )
     )
     if v != "v0":  # v0 specs keep their fields (and so their hashes)
-        specs = [dataclasses.replace(s, semantics=v) for s in specs]
+        specs = [dataclasses.replace(s, semantics=v, builtin_revisions=_revisions(s, v)) for s in specs]
     return specs
+
+
+def _revisions(spec: TaskSpec, v: str) -> tuple[tuple[str, int], ...]:
+    """The (robot, revision) pairs of BUILTIN_REVISIONS[v] among the robots of ``spec``."""
+    robots = {*spec.train_robots, *spec.eval_robots}
+    return tuple((r, n) for r, n in BUILTIN_REVISIONS.get(v, {}).items() if r in robots)
 
 
 TASKS: dict[str, TaskSpec] = _build_registry()

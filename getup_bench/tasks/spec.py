@@ -67,16 +67,27 @@ class TaskSpec:
     banks: BankSpec = BankSpec()
     procedural: ProceduralSpec | None = None
     assets: str = "builtin"  # "builtin" or an installed official asset set such as "uhg"
+    # (robot, revision) of the built-in models that are not revision 1 (getup_bench.robots.builtin);
+    # they apply to the built-in asset set only.
+    builtin_revisions: tuple[tuple[str, int], ...] = ()
     description: str = field(default="", compare=False)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
+    def revision(self, robot: str) -> int | None:
+        """The built-in model revision this task runs ``robot`` at (None: revision 1 or not built-in)."""
+        return dict(self.builtin_revisions).get(robot) if self.assets == "builtin" else None
+
     @property
     def hash(self) -> str:
-        """sha256 (16 hex) of the spec without its free-text description."""
+        """sha256 (16 hex) of the spec without its free-text description. Built-in revisions enter
+        only where they apply (built-in assets, at least one), so every other spec keeps the hash it
+        had before revisions existed."""
         payload = self.to_dict()
         payload.pop("description")
+        if not self.builtin_revisions or self.assets != "builtin":
+            payload.pop("builtin_revisions")
         text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
