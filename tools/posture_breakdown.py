@@ -18,8 +18,9 @@ import sys
 import torch
 
 from getup_bench.agents.base import get_agent
+from getup_bench.agents.baselines import OnnxPolicy
 from getup_bench.eval.evaluate import OUTCOMES, evaluate_policy
-from getup_bench.leaderboard import onnx_policy, zoo
+from getup_bench.leaderboard import zoo
 from getup_bench.tasks.banks import POSTURES
 from getup_bench.tasks.registry import get_spec
 
@@ -28,7 +29,7 @@ def load(ref: str, agent: str):
     """A policy function (obs -> actions) for a zoo reference, an ONNX file or a checkpoint."""
     path = str(zoo.resolve(ref).path) if ref.startswith("zoo:") else ref
     if path.endswith(".onnx"):
-        return onnx_policy.load_policy(onnx_policy.read_onnx_bytes(path))
+        return OnnxPolicy.load(path)
     return get_agent(agent).policy_class.load(path)
 
 

@@ -79,14 +79,14 @@ def collect_rows() -> list[Row]:
     """One row per built-in robot and per installed official robot."""
     from getup_bench.robots import BUILTIN_ROBOTS, assets, builtin, revisions
     from getup_bench.robots.loader import MissingAssetError, load
-    from getup_bench.tasks.registry import BUILTIN_REVISIONS
+    from getup_bench.tasks.registry import VERSION_REVISIONS
 
     rows: list[Row] = []
     robots, notes = [], []
     for name in BUILTIN_ROBOTS:
         for rev in revisions(name):
             robots.append(builtin(name, rev))
-            used = ", ".join(v for v, revs in BUILTIN_REVISIONS.items() if revs.get(name) == rev)
+            used = ", ".join(v for v, revs in VERSION_REVISIONS.items() if revs.get(name) == rev)
             note = f"{name}@{rev}, revision {rev}" + (f" (tasks {used})" if used else "")
             notes.append("" if rev == 1 else note)
     for r in assets.installed_robots():

@@ -6,6 +6,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from getup_bench.tasks import semantics as sem
 from getup_bench.tasks.banks import POSTURES, postures, start_poses
 from getup_bench.tasks.core import _to_np
 from getup_bench.tasks.envs import make_core, resolve_spec, task_banks, task_robots
@@ -23,7 +24,7 @@ HALF_UP = 0.4  # head height, as a fraction of H, above which a failed episode i
 def outcomes(ep: dict) -> np.ndarray:
     """The :data:`OUTCOMES` name of each episode of :func:`run_episodes`."""
     h = ep["final_relative_height"]
-    kind = np.where(h < HALF_UP, "low", np.where(h < 0.8, "half_up", "other"))
+    kind = np.where(h < HALF_UP, "low", np.where(h < 1.0 - sem.V0.success_band, "half_up", "other"))
     kind = np.where(ep["terminated"], "terminated", kind)
     return np.where(ep["success"], "stood", kind)
 
@@ -35,7 +36,7 @@ def breakdown(start: np.ndarray, end: np.ndarray) -> dict[str, dict[str, int]]:
 
 def run_episodes(core, policy: PolicyFn, bank_index: np.ndarray, on_step=None) -> dict:
     """Run one episode per bank state of a single-robot core; returns per-episode arrays (and
-    the true relative head height and trunk pitch at each episode's last step)."""
+    the true relative head height at each episode's last step)."""
     n = core.backend.num_envs
     ids = np.arange(n)
     obs = core.reset(ids, robots=np.zeros(n, dtype=np.int64), bank_index=bank_index)
@@ -46,7 +47,6 @@ def run_episodes(core, policy: PolicyFn, bank_index: np.ndarray, on_step=None) -
     episode_return = np.zeros(n)
     terminated = np.zeros(n, dtype=bool)
     final_height = np.zeros(n)
-    final_pitch = np.zeros(n)
     for _ in range(core.sem.max_steps):
         action = np.asarray(policy(_to_np(obs).astype(np.float32)), dtype=np.float64)
         res = core.step(action)
@@ -60,14 +60,13 @@ def run_episodes(core, policy: PolicyFn, bank_index: np.ndarray, on_step=None) -
         unstable[ended] = _to_np(res.unstable)[ended]
         terminated[ended] = _to_np(res.terminated)[ended]
         final_height[ended] = _to_np(core.relative_head_height)[ended]
-        final_pitch[ended] = _to_np(core.pitch)[ended]
         done |= ended
         obs = res.obs
         if done.all():
             break
     return {
         "success": success, "time_to_stand": tts, "unstable": unstable, "return": episode_return,
-        "terminated": terminated, "final_relative_height": final_height, "final_pitch": final_pitch,
+        "terminated": terminated, "final_relative_height": final_height,
     }  # fmt: skip
 
 

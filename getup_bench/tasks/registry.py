@@ -53,7 +53,7 @@ DEPRECATED: dict[str, str] = {"v0": "v1"}  # deprecated version -> its successor
 EPISODE_STEPS: dict[str, int] = {"v0": 100, "v1": 101, "v2": 101}
 # Built-in model revisions of each task version ({robot: revision}; robots not named: revision 1).
 # Revision 2 of bez2 has the hip-yaw bracket that revision 1 lacks (getup_bench.robots.params).
-BUILTIN_REVISIONS: dict[str, dict[str, int]] = {"v1": {"bez2": 2}, "v2": {"bez2": 2}}
+VERSION_REVISIONS: dict[str, dict[str, int]] = {"v1": {"bez2": 2}, "v2": {"bez2": 2}}
 VERSION_NOTES: dict[str, str] = {
     "v0": "deprecated: observation timing differs from the released code",
     "v1": "the paper's task, step for step the released environment",
@@ -134,9 +134,9 @@ def _build_version(v: str) -> list[TaskSpec]:
 
 
 def _revisions(spec: TaskSpec, v: str) -> tuple[tuple[str, int], ...]:
-    """The (robot, revision) pairs of BUILTIN_REVISIONS[v] among the robots of ``spec``."""
+    """The (robot, revision) pairs of VERSION_REVISIONS[v] among the robots of ``spec``."""
     robots = {*spec.train_robots, *spec.eval_robots}
-    return tuple((r, n) for r, n in BUILTIN_REVISIONS.get(v, {}).items() if r in robots)
+    return tuple((r, n) for r, n in VERSION_REVISIONS.get(v, {}).items() if r in robots)
 
 
 TASKS: dict[str, TaskSpec] = _build_registry()
