@@ -6,6 +6,7 @@ Budgets: a few hundred steps, 2-4 envs, 3 evaluation episodes, 32-state training
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -55,7 +56,9 @@ def tiny_presets(monkeypatch):
                      critic_hidden=(32, 32), batch_size=32, buffer_steps=64, learning_starts=4,
                      updates_per_step=2, checkpoint_every=96, time_limit_s=None, renorm_warmup_steps=10)  # fmt: skip
     monkeypatch.setitem(fastsac.FastSACAgent.presets, "tiny", fastsac.FastSACPreset(**tiny_fast))
-    monkeypatch.setitem(fastsac.FastSACAgent.presets, "tiny-crossq", fastsac.FastSACPreset(**tiny_fast, critic="crossq"))
+    monkeypatch.setitem(
+        fastsac.FastSACAgent.presets, "tiny-crossq", fastsac.FastSACPreset(**tiny_fast, critic="crossq")
+    )
 
 
 def _ort(path: Path, obs: np.ndarray) -> np.ndarray:
@@ -253,13 +256,35 @@ def test_sb3_resumes_from_checkpoint(tiny_presets, tmp_path, monkeypatch):
     assert policy.model.replay_buffer.size() >= 80  # the checkpointed transitions came back
 
 
+def test_crossq_trains_with_pink_noise(tiny_presets, tmp_path, monkeypatch):
+    from getup_bench.agents import sb3
+    from getup_bench.agents.colored_noise import ColoredNoiseProcess, ColoredSquashedGaussian
+
+    tiny = sb3.CrossQAgent.presets["tiny"]
+    monkeypatch.setitem(
+        sb3.CrossQAgent.presets, "tiny-pink", dataclasses.replace(tiny, exploration_noise_beta=1.0)
+    )
+    drawn = []
+    real = ColoredNoiseProcess.sample
+    monkeypatch.setattr(ColoredNoiseProcess, "sample", lambda self: drawn.append(1) or real(self))
+    policy = get_agent("crossq").train(
+        SPEC, 120, 0, tmp_path, preset="tiny-pink", progress=False, train_bank_size=32
+    )
+    assert isinstance(policy.model.actor.action_dist, ColoredSquashedGaussian)
+    assert not policy.model.actor.action_dist.rollout  # off outside rollouts
+    # one draw per vec-step after learning_starts (40 transitions = 20 vec-steps of 2 envs)
+    assert len(drawn) == (120 - 40) // 2
+
+
 def test_resume_unpickles_only_what_the_run_wrote(tiny_presets, tmp_path):
     """Checkpoints are pickles: a changed or unrecorded one is refused before it is loaded."""
     agent = get_agent("crossq")
     kw = dict(preset="tiny", progress=False, train_bank_size=32)
     agent.train(SPEC, 120, 0, tmp_path, **kw)
     buffer = tmp_path / "checkpoint_buffer.pkl"
-    assert (tmp_path / "checkpoint.zip.sha256").exists() and (tmp_path / "checkpoint_buffer.pkl.sha256").exists()
+    assert (tmp_path / "checkpoint.zip.sha256").exists() and (
+        tmp_path / "checkpoint_buffer.pkl.sha256"
+    ).exists()
     buffer.write_bytes(buffer.read_bytes() + b"crafted")
     with pytest.raises(AgentError, match="differ from those this run wrote; not loaded"):
         agent.train(SPEC, 200, 0, tmp_path, **kw)

@@ -2,7 +2,7 @@
 
 For recipe searches stopped before their budget: each LABEL=PATH is loaded (its checksum record
 checked) and evaluated deterministically on the 100 held-out states per robot; the rows go to
-``--out`` as JSON.
+``--out`` as JSON; ``--export DIR`` also writes each policy as ``DIR/LABEL.onnx`` (rad/s out).
 
     .venv/bin/python tools/eval_checkpoints.py --task GetUp-Sigmaban-v2 --out rows.json \
         A1=runs/GetUp-Sigmaban-v2/crossq-fast+f15abc6d/seed-1/checkpoint.zip ...
@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 import torch
 
@@ -26,6 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--task", required=True)
     ap.add_argument("--agent", default="crossq", choices=("crossq", "sac", "tqc"))
     ap.add_argument("--out", required=True)
+    ap.add_argument("--export", metavar="DIR", help="also write each policy as DIR/LABEL.onnx")
     ap.add_argument("checkpoints", nargs="+", metavar="LABEL=PATH")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
@@ -37,6 +39,8 @@ def main(argv: list[str] | None = None) -> int:
         policy = policy_class.load(path)
         per_robot = evaluate_policy(policy, spec)
         rows[label] = {"checkpoint": path, "env_steps": policy.env_steps, "per_robot": per_robot}
+        if args.export:
+            rows[label]["onnx"] = str(policy.export_onnx(Path(args.export) / f"{label}.onnx"))
         print(label, policy.env_steps, {r: v["success_rate"] for r, v in per_robot.items()}, flush=True)
     with open(args.out, "w") as f:
         json.dump({"task": args.task, "spec_hash": spec.hash, "rows": rows}, f, indent=1)

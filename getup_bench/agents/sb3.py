@@ -36,6 +36,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 from getup_bench.agents.base import Agent, Policy, ProgressBar, export_torch_onnx, save_atomically, trusted
+from getup_bench.agents.colored_noise import ColoredNoiseCallback
 from getup_bench.tasks.core import _to_np
 from getup_bench.tasks.envs import GetUpVectorEnv
 from getup_bench.tasks.spec import TaskSpec
@@ -114,6 +115,9 @@ class OffPolicyPreset:
     checkpoint_every: int = 50_000  # transitions between checkpoints (model + replay buffer)
     # share of training starts drawn from the bank's near-standing states (0: the task's bank as is)
     standing_start_share: float = 0.0
+    # exploration noise with power spectrum 1/f**beta along each episode (0: SB3's white noise,
+    # 1: pink; agents/colored_noise.py)
+    exploration_noise_beta: float = 0.0
 
     def kwargs(self) -> dict[str, Any]:
         return dict(
@@ -278,7 +282,12 @@ def _train_starts(spec: TaskSpec, p: OffPolicyPreset, train_bank_size: int | Non
 
     robots = task_robots(spec, "train")
     banks = task_banks(spec, robots, "train", train_size=train_bank_size)
-    return {"robots": robots, "banks": [with_standing_share(r, b, p.standing_start_share) for r, b in zip(robots, banks, strict=True)]}
+    return {
+        "robots": robots,
+        "banks": [
+            with_standing_share(r, b, p.standing_start_share) for r, b in zip(robots, banks, strict=True)
+        ],
+    }
 
 
 # --- agents ----------------------------------------------------------------------------------
@@ -314,7 +323,9 @@ class SB3Agent(Agent):
         torch_device = device or "cpu"
         ckpt = out / CHECKPOINT
         if resume and ckpt.exists():
-            model = self.algo.load(trusted(ckpt), env=venv, device=torch_device, tensorboard_log=str(out / "tb"))
+            model = self.algo.load(
+                trusted(ckpt), env=venv, device=torch_device, tensorboard_log=str(out / "tb")
+            )
             if (out / CHECKPOINT_BUFFER).exists():
                 model.load_replay_buffer(trusted(out / CHECKPOINT_BUFFER))
             resumed = True
@@ -330,10 +341,16 @@ class SB3Agent(Agent):
             )
             resumed = False
         bar = ProgressBar(steps, f"{self.name} seed {seed}", progress, initial=model.num_timesteps)
+        callbacks = [_ProgressCallback(bar), _CheckpointCallback(out, p.checkpoint_every)]
+        if p.exploration_noise_beta:
+            episode = env.core.sem.max_steps
+            callbacks.append(
+                ColoredNoiseCallback(p.exploration_noise_beta, episode, seed + model.num_timesteps)
+            )
         try:
             model.learn(
                 max(0, steps - model.num_timesteps),
-                callback=[_ProgressCallback(bar), _CheckpointCallback(out, p.checkpoint_every)],
+                callback=callbacks,
                 reset_num_timesteps=not resumed,
                 tb_log_name=self.name,
             )
