@@ -23,6 +23,36 @@ def _reward(h: float, pitch: float, H: float, s: sem.Semantics) -> float:
     return float(sem.reward(one(h), one(pitch), zero, zero, np.zeros((1, 3)), one(H), s)[0])
 
 
+def test_balance_term_pays_head_over_feet_relative_to_H_and_is_off_in_v2():
+    import dataclasses
+
+    zero, contact = np.zeros((2, 5)), np.zeros((2, 3))
+    h, pitch = np.array([0.3, 0.6]), np.zeros(2)
+    H = np.array([0.5, 1.0])  # two robots, the same posture relative to their height
+    offset = 0.25 * H
+    base = sem.reward(h * H / H, pitch, zero, zero, contact, H, sem.V2)
+    assert np.array_equal(sem.reward(h, pitch, zero, zero, contact, H, sem.V2, offset), base)
+    s = dataclasses.replace(sem.V2, fair_balance_weight=2.0, fair_balance_sigma=0.25)
+    balanced = sem.reward(h, pitch, zero, zero, contact, H, s, offset)
+    np.testing.assert_allclose(
+        balanced - sem.reward(h, pitch, zero, zero, contact, H, s, 10 * H), 2 * np.exp(-0.5)
+    )
+    with_v1 = dataclasses.replace(sem.V1, fair_balance_weight=2.0)  # only the fair reward has it
+    assert np.array_equal(
+        sem.reward(h, pitch, zero, zero, contact, H, with_v1, offset),
+        sem.reward(h, pitch, zero, zero, contact, H, sem.V1),
+    )
+
+
+def test_readings_measure_head_over_feet_horizontally():
+    block = np.zeros((1, max(s.stop for s in sem.BLOCK_SLICES.values())))
+    b = sem.BLOCK_SLICES
+    block[0, b["head_pos"]] = [0.3, 0.4, 0.5]
+    block[0, b["left_foot_pos"]] = [0.0, 0.1, 0.0]
+    block[0, b["right_foot_pos"]] = [0.0, -0.1, 0.02]
+    np.testing.assert_allclose(sem.Readings.parse(block).head_over_feet, [0.5])
+
+
 def test_v2_pays_every_robot_the_same_premium_for_standing():
     premium = {}
     for name in ROBOTS:
@@ -34,7 +64,9 @@ def test_v2_pays_every_robot_the_same_premium_for_standing():
         assert _reward(0.45 * H, 0.0, H, sem.V2) < _reward(0.55 * H, 0.0, H, sem.V2) - 0.9  # the gate
     values = np.array(list(premium.values()))
     assert np.ptp(values) < 1e-9 and values.min() > 1.5
-    v1 = [_reward(H, 0, H, sem.V1) - _reward(0.6 * H, 0, H, sem.V1) for H in sem.RELEASED_HEAD_HEIGHTS.values()]
+    v1 = [
+        _reward(H, 0, H, sem.V1) - _reward(0.6 * H, 0, H, sem.V1) for H in sem.RELEASED_HEAD_HEIGHTS.values()
+    ]
     assert max(v1) / min(v1) > 3  # what v2 fixes: v1 pays the tall robots far less for standing
 
 
@@ -42,7 +74,9 @@ def test_versions_differ_only_where_documented():
     v0, v1, v2 = sem.V0, sem.V1, sem.V2
     assert (v0.max_steps, v1.max_steps) == (100, 101) and v0.taps == (1, 11, 25) and v1.taps == (1, 12, 25)
     same = {"version", "reward"}
-    assert {k: v for k, v in vars(v1).items() if k not in same} == {k: v for k, v in vars(v2).items() if k not in same}
+    assert {k: v for k, v in vars(v1).items() if k not in same} == {
+        k: v for k, v in vars(v2).items() if k not in same
+    }
     assert (v0.up_target, v0.obs_previous_action, v0.gyro_delayed) == (0.99990, False, True)
     with pytest.raises(ValueError, match="v0, v1, v2"):
         sem.semantics_of("v9")

@@ -281,7 +281,9 @@ class GetUpCore:
         h = sem.head_height(final.head_z, final.feet_z, s)
         pitch = sem.trunk_pitch(final.trunk_quat)
         nominal = self._nominal_h[robot]
-        rew = sem.reward(h, pitch, action, self.prev_action, final.self_contact, nominal, s)
+        rew = sem.reward(
+            h, pitch, action, self.prev_action, final.self_contact, nominal, s, final.head_over_feet
+        )
         self.steps += 1
         ok = self.backend.asarray(ok)
         terminated = sem.terminated(pitch, final.gyro, s) | ~ok
@@ -332,7 +334,9 @@ class GetUpCore:
 def _arms_in_targets(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
     """Actuator ids and targets of the shoulder rolls taken in after a reset (as in hold_ctrl)."""
     m, hold = robot.model, robot.hold_ctrl()
-    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{s}_shoulder_roll") for s in ("left", "right")]
+    ids = [
+        mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{s}_shoulder_roll") for s in ("left", "right")
+    ]
     ids = np.array([i for i in ids if i >= 0], dtype=np.int64)
     return ids, hold[ids]
 

@@ -52,6 +52,10 @@ class Semantics:
     fair_height_weight: float = 2.0  # v2: weight of the relative-height term
     fair_height_sigma: float = 0.2  # v2: its width, as a fraction of H
     fair_gate: float = 0.5  # v2: the upright term needs h >= 0.5 H
+    # "fair" reward: weight and width (fraction of H) of a head-over-feet term on the horizontal
+    # distance between the head and the feet midpoint (0: no such term)
+    fair_balance_weight: float = 0.0
+    fair_balance_sigma: float = 0.2
 
     @property
     def taps(self) -> tuple[int, ...]:
@@ -131,11 +135,15 @@ class Readings:
     feet_z: object
     q: object
     self_contact: object
+    head_over_feet: object  # horizontal distance head - feet midpoint (m)
 
     @classmethod
     def parse(cls, block) -> Readings:
         b = BLOCK_SLICES
-        feet = 0.5 * (block[:, b["left_foot_pos"]][:, 2] + block[:, b["right_foot_pos"]][:, 2])
+        xp = array_namespace(block)
+        feet_pos = 0.5 * (block[:, b["left_foot_pos"]] + block[:, b["right_foot_pos"]])
+        head_pos = block[:, b["head_pos"]]
+        feet = feet_pos[:, 2]
         return cls(
             trunk_quat=block[:, b["trunk_quat"]],
             gyro=block[:, b["gyro"]],
@@ -143,6 +151,7 @@ class Readings:
             feet_z=feet,
             q=block[:, b["q"]],
             self_contact=block[:, b["self_contact"]],
+            head_over_feet=xp.linalg.vector_norm(head_pos[:, :2] - feet_pos[:, :2], axis=-1),
         )
 
 
@@ -238,13 +247,16 @@ def observation(q, q_lagged, ctrl, trunk_quat, gyro, h, prev_action, imu_rotatio
     return xp.astype(obs, xp.float32)
 
 
-def reward(h, pitch, action, prev_action, self_contact, nominal_head_height=None, sem=V0):
+def reward(
+    h, pitch, action, prev_action, self_contact, nominal_head_height=None, sem=V0, head_over_feet=None
+):
     """The reward of ``sem.reward`` from the true (unoffset, undelayed) state.
 
     ``"uhg"`` (v0, v1): the released code's five terms, the height ones in absolute metres;
     ``"fair"`` (v2): the height term and the upright gate relative to the robot's nominal head
     height ``nominal_head_height`` (docs/task-v2.md). ``h``: :func:`head_height`, ``pitch``:
-    :func:`trunk_pitch`, ``self_contact``: the contact block of the benchmark sensors.
+    :func:`trunk_pitch`, ``self_contact``: the contact block of the benchmark sensors,
+    ``head_over_feet``: :attr:`Readings.head_over_feet` (read only by a balance term).
     """
     xp = array_namespace(action)
     if sem.reward == "fair":
@@ -258,7 +270,11 @@ def reward(h, pitch, action, prev_action, self_contact, nominal_head_height=None
     effort = 0.1 * xp.exp(-xp.linalg.vector_norm(action, axis=-1))
     smooth = 0.05 * xp.exp(-xp.linalg.vector_norm(action - prev_action, axis=-1))
     collision = 0.1 * xp.exp(-self_contact_force(self_contact))
-    return up + upright + effort + smooth + collision
+    total = up + upright + effort + smooth + collision
+    if sem.reward == "fair" and sem.fair_balance_weight:
+        offset = head_over_feet / (sem.fair_balance_sigma * nominal_head_height)
+        total = total + sem.fair_balance_weight * xp.exp(-0.5 * offset**2)
+    return total
 
 
 def terminated(pitch, gyro, sem=V0):
