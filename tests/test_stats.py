@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy import stats as st
 
-from getup_bench.eval.stats import summarize, welch, wilson
+from getup_bench.eval.stats import summarize, trend, welch, wilson
 
 PAPER_RESULTS = Path(__file__).resolve().parents[2] / "shared" / "reference" / "paper-results.json"
 
@@ -111,3 +111,28 @@ def test_wilson():
     assert wilson(0, 20)[0] == 0.0 and wilson(20, 20)[1] == 1.0
     with pytest.raises(ValueError):
         wilson(5, 3)
+
+
+def test_trend_recovers_a_slope_and_its_uncertainty():
+    rng = np.random.default_rng(1)
+    values = {k: list(10.0 * k + rng.normal(0, 5, size=6)) for k in range(1, 7)}
+    t = trend(values)
+    x = np.repeat(np.arange(1, 7), 6)
+    ols = st.linregress(x, np.concatenate([values[k] for k in range(1, 7)]), alternative="greater")
+    assert t.slope == pytest.approx(ols.slope) and t.p == pytest.approx(ols.pvalue) and t.p < 1e-6
+    assert t.ci95[0] < 10.0 < t.ci95[1] and t.ci95[1] - t.ci95[0] < 4
+    assert t.ks == (1, 2, 3, 4, 5, 6) and t.n_seeds == 36 and trend(values) == t  # seeded
+
+
+def test_trend_of_bimodal_seeds_without_a_trend_spans_zero():
+    t = trend({1: [0, 95, 0, 96], 2: [0, 0, 96, 94], 3: [95, 0, 0, 97]})
+    assert t.ci95[0] < 0 < t.ci95[1] and t.p > 0.2
+
+
+def test_trend_needs_two_k_and_says_when_it_has_no_interval():
+    with pytest.raises(ValueError, match="two or more k"):
+        trend({3: [10.0, 20.0], 4: []})
+    one = trend({1: [10.0], 2: [30.0]})
+    assert one.slope == pytest.approx(20.0) and one.ci95 is None and "one seed per k" in one.note
+    flat = trend({1: [10.0, 10.0], 2: [30.0, 30.0]})
+    assert flat.ci95 == pytest.approx((20.0, 20.0)) and "degenerate" in flat.note

@@ -143,7 +143,9 @@ def test_paper_protocols_cover_the_study():
     assert protocol_tasks("paper-all") == spec + loo + scale
     assert all(t.endswith("-v1") for t in protocol_tasks("paper-all"))  # the paper's task by default
     assert protocol_tasks("paper-loo", "v2") == [t.replace("-v1", "-v2") for t in loo]
-    cfg_v2 = config_from_dict({"task_version": "v2", "grid": [{"tasks": ["family:all"]}]}, "x", {"agent": "zero"})
+    cfg_v2 = config_from_dict(
+        {"task_version": "v2", "grid": [{"tasks": ["family:all"]}]}, "x", {"agent": "zero"}
+    )
     assert {r.key.task for r in cfg_v2.runs} == {"GetUp-All-v2"}
     assert cfg.runs[0].cli_args("/o") == [
         "run", "--agent", "crossq", "--preset", "paper", "--task", "GetUp-Bez1-v1", "--seeds", "0",
@@ -278,6 +280,16 @@ def test_local_sweep_merges_reports_and_is_idempotent(tmp_path, write_eval):
     # the same folder with another budget is refused
     with pytest.raises(ManifestError, match="other settings"):
         run_sweep(SweepConfig("x", grid(TASKS, ["zero"], ["default"], (0,), steps=999)), tmp_path, runner=rec)
+
+
+def test_report_tests_the_scaling_trend(tmp_path, write_eval):
+    scale = ["GetUp-Scale-Wolfgang-k1-v0", "GetUp-Scale-Wolfgang-k2-v0", "GetUp-Scale-Wolfgang-k3-v0"]
+    cfg = SweepConfig("scale", grid(scale, ["zero"], ["default"], (0, 1, 2), steps=200))
+    run_sweep(cfg, tmp_path, workers=2, runner=Recorder(write_eval), progress=False)
+    report = (tmp_path / "report.md").read_text()
+    section = report[report.index("## Scaling trend") :]
+    assert section.index("zero-default:") < section.index("| Wolfgang | 1, 2, 3 | 9 |")
+    assert "paper (reported):" in section and "| Wolfgang | 1, 2, 3, 4, 5, 6 | 60 | +6.7 |" in section
 
 
 def test_failing_run_is_retried_then_reported(tmp_path, write_eval):

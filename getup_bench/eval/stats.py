@@ -166,3 +166,78 @@ def wilson(successes: int, episodes: int, confidence: float = CONFIDENCE) -> tup
     centre = (p + z * z / (2 * episodes)) / denom
     half = z * math.sqrt(p * (1 - p) / episodes + z * z / (4 * episodes * episodes)) / denom
     return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass(frozen=True)
+class Trend:
+    """Least-squares slope of per-seed values against the number of training morphologies k.
+
+    ``ci95``: stratified bootstrap (seeds resampled within each k; BCa, else percentile), ``None``
+    when no k has two seeds; ``p``: one-sided t-test of slope > 0 (``scipy.stats.linregress``)."""
+
+    slope: float
+    ci95: tuple[float, float] | None
+    p: float | None
+    ks: tuple[int, ...]
+    n_seeds: int
+    note: str | None = None
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["ci95"] = list(self.ci95) if self.ci95 is not None else None
+        d["ks"] = list(self.ks)
+        return d
+
+
+def _slope(ks: Sequence[int], samples: Sequence[np.ndarray]) -> np.ndarray:
+    """OLS slope of the pooled points (k, value); samples may carry leading batch axes."""
+    x = np.concatenate([np.full(s.shape[-1], k, float) for k, s in zip(ks, samples, strict=True)])
+    y = np.concatenate(samples, axis=-1)
+    dx = x - x.mean()
+    return (y - y.mean(axis=-1, keepdims=True)) @ dx / (dx @ dx)
+
+
+def trend(values_by_k: dict[int, Sequence[float]], seed: int = 0, n_resamples: int = N_RESAMPLES) -> Trend:
+    """The scaling trend of per-seed values ``{k: [value per seed]}`` (at least two k)."""
+    ks = tuple(sorted(k for k, v in values_by_k.items() if len(v)))
+    if len(ks) < 2:
+        raise ValueError(f"a trend needs per-seed values at two or more k, got k = {list(ks)}")
+    samples = [_as_array(values_by_k[k]) for k in ks]
+    slope = float(_slope(ks, samples))
+    n = sum(len(s) for s in samples)
+    x = np.concatenate([np.full(len(s), k, float) for k, s in zip(ks, samples, strict=True)])
+    y = np.concatenate(samples)
+    p = None
+    if n > 2 and np.ptp(y) > 0:
+        p = float(st.linregress(x, y, alternative="greater").pvalue)
+    if all(len(s) < 2 for s in samples):
+        return Trend(slope, None, p, ks, n, note="one seed per k: no bootstrap interval")
+    if all(np.all(s == s[0]) for s in samples):
+        return Trend(slope, (slope, slope), p, ks, n, note="no spread within any k: degenerate CI")
+    note = None
+    ci = _stratified_ci(ks, samples, "BCa", seed, n_resamples)
+    if ci is None:
+        ci, note = (
+            _stratified_ci(ks, samples, "percentile", seed, n_resamples),
+            "BCa undefined; percentile bootstrap CI",
+        )
+    return Trend(slope, ci, p, ks, n, note=note)
+
+
+def _stratified_ci(ks, samples, method: str, seed: int, n_resamples: int) -> tuple[float, float] | None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            res = st.bootstrap(
+                tuple(samples),
+                lambda *s, axis=-1: _slope(ks, s),
+                n_resamples=n_resamples,
+                confidence_level=CONFIDENCE,
+                method=method,
+                vectorized=True,
+                random_state=np.random.RandomState(seed),
+            )
+        except ValueError:
+            return None
+    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    return (lo, hi) if math.isfinite(lo) and math.isfinite(hi) else None

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from getup_bench._io import atomic_write_bytes, atomic_write_text
-from getup_bench.eval.stats import welch
+from getup_bench.eval.stats import Trend, trend, welch
 from getup_bench.leaderboard import store, tables
 from getup_bench.leaderboard.naming import (
     ROBOTS,
@@ -30,7 +30,9 @@ PLOTS = {"loo": "loo_heatmap.png", "scaling": "scaling.png", "shared": "speciali
 SOURCES = ("reported", "submitted", "verified", "any")
 
 
-def pick(entries: list[dict[str, Any]], source: str = "reported", version: str = "v1") -> dict[str, dict[str, Any]]:
+def pick(
+    entries: list[dict[str, Any]], source: str = "reported", version: str = "v1"
+) -> dict[str, dict[str, Any]]:
     """One entry per task of task version ``version`` (keyed by the id without its version): the
     best one whose status matches ``source``."""
     if source not in SOURCES:
@@ -108,6 +110,46 @@ def plot_loo(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
     return data
 
 
+def scaling_trend(chosen: dict[str, dict[str, Any]], target: str) -> Trend | None:
+    """The trend of zero-shot success on ``target`` (pp per added training morphology) over the
+    k1..k6 entries in ``chosen`` (per-seed rates; None below two k)."""
+    chosen = _by_base(chosen)
+    values = {}
+    for k, key in enumerate(SCALING_KEYS, start=1):
+        entry = chosen.get(scale_task(target, key))
+        rates = seed_rates(entry, target) if entry is not None else []
+        if rates:
+            values[k] = [100.0 * r for r in rates]
+    return trend(values) if len(values) >= 2 else None
+
+
+def trend_text(t: Trend) -> str:
+    """``+16.6 pp per morphology [13.2, 20.7], p = 3e-06`` (the CI and p where defined)."""
+    ci = f" [{t.ci95[0]:+.1f}, {t.ci95[1]:+.1f}]" if t.ci95 else ""
+    p = f", p = {t.p:.2g}" if t.p is not None else ""
+    return f"{t.slope:+.1f} pp per morphology{ci}{p}"
+
+
+def trend_table(chosen: dict[str, dict[str, Any]]) -> list[str]:
+    """Markdown rows: the scaling trend of each target with at least two k."""
+    rows = []
+    for target in SCALING_TARGETS:
+        t = scaling_trend(chosen, target)
+        if t is None:
+            continue
+        ci = f"[{t.ci95[0]:+.1f}, {t.ci95[1]:+.1f}]" if t.ci95 else "—"
+        p = f"{t.p:.2g}" if t.p is not None else "—"
+        ks = ", ".join(str(k) for k in t.ks)
+        rows.append(f"| {token(target)} | {ks} | {t.n_seeds} | {t.slope:+.1f} | {ci} | {p} |")
+    if not rows:
+        return []
+    return [
+        "| zero-shot target | k with entries | seeds | slope (pp per added morphology) | 95 % CI | p (slope > 0) |",
+        "|---|---|---:|---:|---|---:|",
+        *rows,
+    ]
+
+
 def plot_scaling(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
     """Zero-shot success on the target vs number of training morphologies, with 95 % CI bands."""
     import matplotlib.pyplot as plt
@@ -118,6 +160,12 @@ def plot_scaling(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
         ks = np.arange(1, len(SCALING_KEYS) + 1)
         stats = np.array([_stat(chosen.get(scale_task(target, k)), target) for k in SCALING_KEYS])
         ax.plot(ks, stats[:, 0], "o-", color="C0", label="k training morphologies")
+        for k, key in zip(ks, SCALING_KEYS, strict=True):
+            entry = chosen.get(scale_task(target, key))
+            rates = 100 * np.array(seed_rates(entry, target) if entry is not None else [])
+            jitter = np.linspace(-0.12, 0.12, len(rates)) if len(rates) > 1 else np.zeros(len(rates))
+            ax.plot(k + jitter, rates, ".", color="C0", alpha=0.45, markersize=4,
+                    label="one seed" if k == 1 and len(rates) else None)  # fmt: skip
         ax.fill_between(ks, stats[:, 1], stats[:, 2], color="C0", alpha=0.25, label="95% CI")
         d = _stat(chosen.get(scale_task(target, "Diverse3")), target)
         if not np.isnan(d[0]):
@@ -129,6 +177,9 @@ def plot_scaling(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
             ax.axhspan(s[1], s[2], color="gray", alpha=0.12)
         if np.all(np.isnan(stats[:, 0])) and np.isnan(d[0]):
             ax.text(3.5, 50, "no entries", ha="center", color="#666666")
+        t = scaling_trend(chosen, target)
+        if t is not None:
+            ax.text(0.03, 0.97, "trend " + trend_text(t), transform=ax.transAxes, fontsize=7, va="top")
         ax.set_xticks(ks)
         ax.set_xlim(0.6, len(SCALING_KEYS) + 0.4)
         ax.set_ylim(0, 105)
@@ -248,6 +299,16 @@ def readme(boards: dict[str, dict[str, Any]], source: str, version: str = "v1") 
         if reported:
             parts += ["", "Reported (publications; not ranked against measured entries):", ""]
             parts.append(tables.format_rows(tables.rows_for(reported, specialists), "markdown"))
+        if family == "scale":
+            trends = trend_table(pick(board["entries"], source, version))
+            if trends:
+                parts += [
+                    "",
+                    f"Scaling trend ({source} entries, task {version}): least-squares slope of the per-seed zero-shot",
+                    "rates against k; 95 % CI by bootstrap over seeds within each k; p: one-sided t-test of slope > 0.",
+                    "",
+                    *trends,
+                ]
         parts.append("")
     return "\n".join(parts)
 
@@ -271,7 +332,9 @@ def render_all(
     paths = render_plots(entries, out, source, version)
     atomic_write_text(out / "README.md", readme(boards, source, version))
     paths["readme"] = out / "README.md"
-    paths["html"] = _write_if_changed(out / "index.html", render_html(boards, paths, f"{source}, task {version}").encode())
+    paths["html"] = _write_if_changed(
+        out / "index.html", render_html(boards, paths, f"{source}, task {version}").encode()
+    )
     for name, schema in (
         ("result.schema.json", result_schema()),
         ("leaderboard.schema.json", store.leaderboard_schema()),

@@ -86,6 +86,26 @@ def _results_table(
     return lines
 
 
+def _trends(results: dict[tuple[str, str, str], dict[str, Any]], paper: dict[str, Any]) -> list[str]:
+    """The scaling trend (slope per added morphology, CI, p) of each agent's and the paper's k1..k6 runs."""
+    try:
+        from getup_bench.leaderboard.render import trend_table
+    except ImportError as exc:
+        return [f"_Trend skipped: {exc}._"]
+    by_agent: dict[str, dict[str, dict[str, Any]]] = defaultdict(dict)
+    for (task, agent, preset), res in results.items():
+        by_agent[f"{agent}-{preset}"][task] = res
+    lines = []
+    for label, chosen in sorted(by_agent.items()):
+        rows = trend_table(chosen)
+        if rows:
+            lines += [f"{label}:", "", *rows, ""]
+    paper_rows = trend_table(paper) if lines and paper else []
+    if paper_rows:
+        lines += ["paper (reported):", "", *paper_rows, ""]
+    return lines
+
+
 def _plots(
     out_dir: Path, results: dict[tuple[str, str, str], dict[str, Any]], paper: dict[str, Any]
 ) -> list[str]:
@@ -167,6 +187,16 @@ def write_report(m: Manifest, keys: set[RunKey] | None = None) -> Path:
             "`<task>/<agent>-<preset>/result.json`.",
             "",
         ]
+        trends = _trends(results, paper)
+        if trends:
+            lines += [
+                "## Scaling trend",
+                "",
+                "Least-squares slope of the per-seed zero-shot rates against the number of training "
+                "morphologies k; 95 % CI by bootstrap over seeds within each k; p: one-sided t-test of slope > 0.",
+                "",
+                *trends,
+            ]
         plots = _plots(m.out_dir, results, paper)
         if plots:
             lines += ["## Plots", "", *[p + "\n" for p in plots]]
