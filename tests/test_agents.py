@@ -56,9 +56,7 @@ def tiny_presets(monkeypatch):
                      critic_hidden=(32, 32), batch_size=32, buffer_steps=64, learning_starts=4,
                      updates_per_step=2, checkpoint_every=96, time_limit_s=None, renorm_warmup_steps=10)  # fmt: skip
     monkeypatch.setitem(fastsac.FastSACAgent.presets, "tiny", fastsac.FastSACPreset(**tiny_fast))
-    monkeypatch.setitem(
-        fastsac.FastSACAgent.presets, "tiny-crossq", fastsac.FastSACPreset(**tiny_fast, critic="crossq")
-    )
+    monkeypatch.setitem(fastsac.FastSACAgent.presets, "tiny-crossq", fastsac.FastSACPreset(**tiny_fast, critic="crossq"))
 
 
 def _ort(path: Path, obs: np.ndarray) -> np.ndarray:
@@ -282,9 +280,7 @@ def test_resume_unpickles_only_what_the_run_wrote(tiny_presets, tmp_path):
     kw = dict(preset="tiny", progress=False, train_bank_size=32)
     agent.train(SPEC, 120, 0, tmp_path, **kw)
     buffer = tmp_path / "checkpoint_buffer.pkl"
-    assert (tmp_path / "checkpoint.zip.sha256").exists() and (
-        tmp_path / "checkpoint_buffer.pkl.sha256"
-    ).exists()
+    assert (tmp_path / "checkpoint.zip.sha256").exists() and (tmp_path / "checkpoint_buffer.pkl.sha256").exists()
     buffer.write_bytes(buffer.read_bytes() + b"crafted")
     with pytest.raises(AgentError, match="differ from those this run wrote; not loaded"):
         agent.train(SPEC, 200, 0, tmp_path, **kw)

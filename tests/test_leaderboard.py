@@ -51,9 +51,7 @@ def make_result(
                        device="cpu", git_commit=None, created=created)  # fmt: skip
     for i, rate in enumerate(rates):
         k = round(rate * episodes)
-        per = {
-            r: {"successes": k, "episodes": episodes, "time_to_stand_mean_s": 1.0} for r in spec.eval_robots
-        }
+        per = {r: {"successes": k, "episodes": episodes, "time_to_stand_mean_s": 1.0} for r in spec.eval_robots}
         R.add_seed(res, i, per, env_steps=10, wall_time_s=1.0, policy_path=f"seed{i}.onnx")
     R.write_result(path, R.finalize(res))
     return path
@@ -72,10 +70,7 @@ def tiny_onnx(
     )
     nodes = [helper.make_node("MatMul", ["obs", "W"], ["h"]), helper.make_node("Tanh", ["h"], ["t"])]
     if nan:
-        nodes += [
-            helper.make_node("Sub", ["t", "t"], ["z"]),
-            helper.make_node("Div", ["z", "z"], ["actions"]),
-        ]
+        nodes += [helper.make_node("Sub", ["t", "t"], ["z"]), helper.make_node("Div", ["z", "z"], ["actions"])]
     else:
         nodes += [helper.make_node("Identity", ["t"], ["actions"])]
     graph = helper.make_graph(
@@ -483,9 +478,7 @@ def test_committed_leaderboards_are_current():
 def _released_result(path: Path, sha: str, assets: str = "uhg") -> Path:
     spec = tasks.get_spec("GetUp-All-v1", assets=assets)
     hp = {"policy_file": "crossq_live.onnx", "policy_sha256": sha, "action_scale": 6.2832}
-    res = R.new_result(
-        spec, agent="onnx", hyperparameters=hp, backend="mujoco", device="cpu", git_commit=None
-    )
+    res = R.new_result(spec, agent="onnx", hyperparameters=hp, backend="mujoco", device="cpu", git_commit=None)
     per = {r: {"successes": 50, "episodes": 100, "time_to_stand_mean_s": 1.0} for r in spec.eval_robots}
     R.add_seed(res, 0, per, env_steps=None, wall_time_s=1.0)
     R.write_result(path, R.finalize(res))
@@ -497,9 +490,7 @@ def test_import_released_policy_row(board, tmp_path, capsys, monkeypatch):
     from getup_bench.robots.assets import load_manifest
 
     sha = load_manifest()["files"]["crossq_live.onnx"]["sha256"]
-    monkeypatch.setattr(
-        wiring, "bank_hash", lambda spec, robot: "ab" * 8
-    )  # the official models are not installed
+    monkeypatch.setattr(wiring, "bank_hash", lambda spec, robot: "ab" * 8)  # the official models are not installed
     before = snapshot(board)
     for bad, expect in ((_released_result(tmp_path / "other.json", "0" * 64), "not an evaluation of the released"),
                         (_released_result(tmp_path / "builtin.json", sha, "builtin"), "official models")):  # fmt: skip
@@ -509,14 +500,8 @@ def test_import_released_policy_row(board, tmp_path, capsys, monkeypatch):
     assert snapshot(board) == before
     good = _released_result(tmp_path / "good.json", sha)
     for _ in range(2):  # importing again replaces the row
-        assert (
-            main(["leaderboard", "import-released", "--result", str(good), "--leaderboards", str(board)]) == 0
-        )
-    rows = [
-        e
-        for e in store.load_board(board, "all")["entries"]
-        if e["submitter"]["name"] == RELEASED_SUBMITTER["name"]
-    ]
+        assert main(["leaderboard", "import-released", "--result", str(good), "--leaderboards", str(board)]) == 0
+    rows = [e for e in store.load_board(board, "all")["entries"] if e["submitter"]["name"] == RELEASED_SUBMITTER["name"]]
     assert len(rows) == 1 and rows[0]["status"] == "reported" and rows[0]["task"]["id"] == "GetUp-All-v1"
     assert rows[0]["reported"]["source"].startswith("uhg:crossq_live.onnx")
 
@@ -595,9 +580,7 @@ def _chromium():
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
-        pytest.skip(
-            "headless-browser test needs playwright (pip install playwright && playwright install chromium)"
-        )
+        pytest.skip("headless-browser test needs playwright (pip install playwright && playwright install chromium)")
     pw = sync_playwright().start()
     try:
         return pw, pw.chromium.launch()
@@ -622,16 +605,10 @@ def test_site_renders_and_sorts_in_headless_chromium(board, tmp_path, capsys):
         table = page.locator("h2:has-text('Leave-one-out') + h3 + table")  # the measured LOO entries
         header = table.locator("th", has_text="mean %")
         header.click()
-        col = [
-            float(x)
-            for x in table.locator("td.num:nth-child(7)").evaluate_all("t => t.map(e => e.dataset.sort)")
-        ]
+        col = [float(x) for x in table.locator("td.num:nth-child(7)").evaluate_all("t => t.map(e => e.dataset.sort)")]
         assert col == sorted(col)
         header.click()
-        col = [
-            float(x)
-            for x in table.locator("td.num:nth-child(7)").evaluate_all("t => t.map(e => e.dataset.sort)")
-        ]
+        col = [float(x) for x in table.locator("td.num:nth-child(7)").evaluate_all("t => t.map(e => e.dataset.sort)")]
         assert col == sorted(col, reverse=True)
     finally:
         browser.close()
@@ -668,21 +645,8 @@ def test_render_plots_one_task_version(board, tmp_path, capsys):
     submit(res, board, name="me", render=False)
     entries = store.all_entries(board)
     assert set(pick(entries, "any", "v2")) == {"GetUp-Sigmaban"}
-    assert "GetUp-Sigmaban" in pick(entries, "reported", "v1") and "GetUp-LOO-Bez1" in pick(
-        entries, "reported", "v1"
-    )
+    assert "GetUp-Sigmaban" in pick(entries, "reported", "v1") and "GetUp-LOO-Bez1" in pick(entries, "reported", "v1")
     out = tmp_path / "site"
-    argv = [
-        "leaderboard",
-        "render",
-        "--leaderboards",
-        str(board),
-        "--out",
-        str(out),
-        "--source",
-        "any",
-        "--task-version",
-        "v2",
-    ]
+    argv = ["leaderboard", "render", "--leaderboards", str(board), "--out", str(out), "--source", "any", "--task-version", "v2"]
     assert main(argv) == 0
     assert "## Plots (any entries, task v2)" in (out / "README.md").read_text()

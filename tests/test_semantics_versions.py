@@ -64,9 +64,7 @@ def test_v2_pays_every_robot_the_same_premium_for_standing():
         assert _reward(0.45 * H, 0.0, H, sem.V2) < _reward(0.55 * H, 0.0, H, sem.V2) - 0.9  # the gate
     values = np.array(list(premium.values()))
     assert np.ptp(values) < 1e-9 and values.min() > 1.5
-    v1 = [
-        _reward(H, 0, H, sem.V1) - _reward(0.6 * H, 0, H, sem.V1) for H in sem.RELEASED_HEAD_HEIGHTS.values()
-    ]
+    v1 = [_reward(H, 0, H, sem.V1) - _reward(0.6 * H, 0, H, sem.V1) for H in sem.RELEASED_HEAD_HEIGHTS.values()]
     assert max(v1) / min(v1) > 3  # what v2 fixes: v1 pays the tall robots far less for standing
 
 
@@ -74,9 +72,7 @@ def test_versions_differ_only_where_documented():
     v0, v1, v2 = sem.V0, sem.V1, sem.V2
     assert (v0.max_steps, v1.max_steps) == (100, 101) and v0.taps == (1, 11, 25) and v1.taps == (1, 12, 25)
     same = {"version", "reward"}
-    assert {k: v for k, v in vars(v1).items() if k not in same} == {
-        k: v for k, v in vars(v2).items() if k not in same
-    }
+    assert {k: v for k, v in vars(v1).items() if k not in same} == {k: v for k, v in vars(v2).items() if k not in same}
     assert (v0.up_target, v0.obs_previous_action, v0.gyro_delayed) == (0.99990, False, True)
     with pytest.raises(ValueError, match="v0, v1, v2"):
         sem.semantics_of("v9")

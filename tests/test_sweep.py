@@ -143,9 +143,7 @@ def test_paper_protocols_cover_the_study():
     assert protocol_tasks("paper-all") == spec + loo + scale
     assert all(t.endswith("-v1") for t in protocol_tasks("paper-all"))  # the paper's task by default
     assert protocol_tasks("paper-loo", "v2") == [t.replace("-v1", "-v2") for t in loo]
-    cfg_v2 = config_from_dict(
-        {"task_version": "v2", "grid": [{"tasks": ["family:all"]}]}, "x", {"agent": "zero"}
-    )
+    cfg_v2 = config_from_dict({"task_version": "v2", "grid": [{"tasks": ["family:all"]}]}, "x", {"agent": "zero"})
     assert {r.key.task for r in cfg_v2.runs} == {"GetUp-All-v2"}
     assert cfg.runs[0].cli_args("/o") == [
         "run", "--agent", "crossq", "--preset", "paper", "--task", "GetUp-Bez1-v1", "--seeds", "0",

@@ -282,12 +282,7 @@ def _train_starts(spec: TaskSpec, p: OffPolicyPreset, train_bank_size: int | Non
 
     robots = task_robots(spec, "train")
     banks = task_banks(spec, robots, "train", train_size=train_bank_size)
-    return {
-        "robots": robots,
-        "banks": [
-            with_standing_share(r, b, p.standing_start_share) for r, b in zip(robots, banks, strict=True)
-        ],
-    }
+    return {"robots": robots, "banks": [with_standing_share(r, b, p.standing_start_share) for r, b in zip(robots, banks, strict=True)]}
 
 
 # --- agents ----------------------------------------------------------------------------------
@@ -323,9 +318,7 @@ class SB3Agent(Agent):
         torch_device = device or "cpu"
         ckpt = out / CHECKPOINT
         if resume and ckpt.exists():
-            model = self.algo.load(
-                trusted(ckpt), env=venv, device=torch_device, tensorboard_log=str(out / "tb")
-            )
+            model = self.algo.load(trusted(ckpt), env=venv, device=torch_device, tensorboard_log=str(out / "tb"))
             if (out / CHECKPOINT_BUFFER).exists():
                 model.load_replay_buffer(trusted(out / CHECKPOINT_BUFFER))
             resumed = True

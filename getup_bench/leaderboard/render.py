@@ -30,9 +30,7 @@ PLOTS = {"loo": "loo_heatmap.png", "scaling": "scaling.png", "shared": "speciali
 SOURCES = ("reported", "submitted", "verified", "any")
 
 
-def pick(
-    entries: list[dict[str, Any]], source: str = "reported", version: str = "v1"
-) -> dict[str, dict[str, Any]]:
+def pick(entries: list[dict[str, Any]], source: str = "reported", version: str = "v1") -> dict[str, dict[str, Any]]:
     """One entry per task of task version ``version`` (keyed by the id without its version): the
     best one whose status matches ``source``."""
     if source not in SOURCES:
@@ -332,9 +330,7 @@ def render_all(
     paths = render_plots(entries, out, source, version)
     atomic_write_text(out / "README.md", readme(boards, source, version))
     paths["readme"] = out / "README.md"
-    paths["html"] = _write_if_changed(
-        out / "index.html", render_html(boards, paths, f"{source}, task {version}").encode()
-    )
+    paths["html"] = _write_if_changed(out / "index.html", render_html(boards, paths, f"{source}, task {version}").encode())
     for name, schema in (
         ("result.schema.json", result_schema()),
         ("leaderboard.schema.json", store.leaderboard_schema()),

@@ -334,9 +334,7 @@ class GetUpCore:
 def _arms_in_targets(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
     """Actuator ids and targets of the shoulder rolls taken in after a reset (as in hold_ctrl)."""
     m, hold = robot.model, robot.hold_ctrl()
-    ids = [
-        mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{s}_shoulder_roll") for s in ("left", "right")
-    ]
+    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{s}_shoulder_roll") for s in ("left", "right")]
     ids = np.array([i for i in ids if i >= 0], dtype=np.int64)
     return ids, hold[ids]
 
