@@ -13,7 +13,7 @@ import pytest
 from getup_bench import results as R
 from getup_bench import tasks
 from getup_bench.cli import main
-from getup_bench.leaderboard import store, tables
+from getup_bench.leaderboard import render, store, tables
 from getup_bench.leaderboard.onnx_policy import PolicyError, check_onnx
 from getup_bench.leaderboard.paper import RELEASED_SUBMITTER, SUBMITTER, import_paper, paper_results
 from getup_bench.leaderboard.submit import SubmissionError, submit
@@ -451,6 +451,11 @@ def test_render_shows_reported_rows(board, tmp_path, capsys):
     trend = readme[readme.index("Scaling trend (reported entries, task v1)") :]
     assert "| Wolfgang | 1, 2, 3, 4, 5, 6 | 60 | +6.7 | [+3.9, +9.1] |" in trend
     assert "| Sigmaban | 1, 2, 3, 4, 5, 6 | 60 | +8.4 |" in trend
+    # beside the specialists: LOO-Wolfgang (the paper's shared policy), and where an entry exists
+    # the policy shared by all seven (the repository's boards hold the released one)
+    series = lambda d: [t for t, *_ in render.shared_series(render.pick(store.all_entries(d)))]  # noqa: E731
+    assert series(board) == ["GetUp-LOO-Wolfgang"]
+    assert series(Path(__file__).resolve().parents[1] / "leaderboards") == ["GetUp-All", "GetUp-LOO-Wolfgang"]
     for name in ("loo_heatmap.png", "scaling.png", "specialist_vs_shared.png"):
         img = mpimg.imread(out / "plots" / name)
         assert img.shape[0] > 300 and img.shape[1] > 500

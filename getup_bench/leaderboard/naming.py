@@ -16,6 +16,7 @@ except ImportError:  # the registry is optional for reading leaderboards
 SCALING_TARGETS = ("wolfgang", "sigmaban")
 SCALING_KEYS = ("k1", "k2", "k3", "k4", "k5", "k6")
 SHARED_TASK = "GetUp-LOO-Wolfgang"  # the paper's "best shared policy" (trained without Wolfgang)
+ALL_TASK = "GetUp-All"  # the shared policy trained on all seven robots
 _VERSION = re.compile(r"-v[0-9]+$")
 
 

@@ -13,6 +13,7 @@ from getup_bench._io import atomic_write_bytes, atomic_write_text
 from getup_bench.eval.stats import Trend, trend, welch
 from getup_bench.leaderboard import store, tables
 from getup_bench.leaderboard.naming import (
+    ALL_TASK,
     ROBOTS,
     SCALING_KEYS,
     SCALING_TARGETS,
@@ -192,33 +193,45 @@ def plot_scaling(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
     return data
 
 
+SHARED_SERIES = (
+    (ALL_TASK, "C2", "shared (All: trained on all seven)"),
+    (SHARED_TASK, "C0", "shared (LOO-Wolfgang: trained without Wolfgang)"),
+)
+
+
+def shared_series(chosen: dict[str, dict[str, Any]]) -> list[tuple[str, str, str]]:
+    """The shared policies ``chosen`` holds (task, colour, label); LOO-Wolfgang alone if neither."""
+    chosen = _by_base(chosen)
+    return [row for row in SHARED_SERIES if row[0] in chosen] or [SHARED_SERIES[1]]
+
+
 def plot_shared(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
-    """Per-robot specialist vs the shared (LOO-Wolfgang) policy with 95 % CIs; * p<0.05."""
+    """Per-robot specialist vs the shared policies with 95 % CIs (GetUp-All: trained on all
+    seven; LOO-Wolfgang: the paper's best shared policy, trained without Wolfgang); * Welch p<0.05."""
     import matplotlib.pyplot as plt
 
     chosen = _by_base(chosen)
     fig, ax = plt.subplots(figsize=(9, 4.2))
     x = np.arange(len(ROBOTS))
-    shared = chosen.get(SHARED_TASK)
-    for off, color, label, get in (
-        (-0.2, "C1", "specialist", lambda r: chosen.get(specialist_task(r))),
-        (0.2, "C0", "shared (LOO-Wolfgang: trained without Wolfgang)", lambda r: shared),
-    ):
+    series = [(None, "C1", "specialist"), *shared_series(chosen)]
+    width = 0.8 / len(series)
+    for i, (task, color, label) in enumerate(series):
+        get = (lambda r: chosen.get(specialist_task(r))) if task is None else (lambda r, t=task: chosen.get(t))
         st = np.array([_stat(get(r), r) for r in ROBOTS])
         err = np.nan_to_num(np.stack([st[:, 0] - st[:, 1], st[:, 2] - st[:, 0]]))
-        ax.bar(x + off, np.nan_to_num(st[:, 0]), 0.4, yerr=err, capsize=3, color=color, label=label)
-    for i, r in enumerate(ROBOTS):
-        p = _p(shared, chosen.get(specialist_task(r)), r)
-        if p is not None and p < 0.05:
-            top = max(
-                np.nan_to_num(_stat(shared, r)[2]), np.nan_to_num(_stat(chosen.get(specialist_task(r)), r)[2])
-            )
-            ax.text(i, min(top + 2, 103), "*", ha="center", fontsize=14)
-    ax.set_xticks(x, [token(r) + ("\n(zero-shot)" if r == "wolfgang" else "") for r in ROBOTS])
+        off = (i - (len(series) - 1) / 2) * width
+        ax.bar(x + off, np.nan_to_num(st[:, 0]), width, yerr=err, capsize=3, color=color, label=label)
+        if task is None:
+            continue
+        for j, r in enumerate(ROBOTS):
+            p = _p(chosen.get(task), chosen.get(specialist_task(r)), r)
+            if p is not None and p < 0.05:
+                ax.text(j + off, min(np.nan_to_num(st[j, 2]) + 2, 103), "*", ha="center", fontsize=12)
+    ax.set_xticks(x, [token(r) + ("\n(LOO zero-shot)" if r == "wolfgang" else "") for r in ROBOTS])
     ax.set_ylim(0, 110)
     ax.set_ylabel("success %")
     ax.set_title(f"{title}: specialist vs shared policy (95% CI; * Welch p<0.05)", fontsize=10)
-    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncols=2)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncols=len(series))
     ax.grid(axis="y", alpha=0.3)
     data = _png(fig)
     plt.close(fig)

@@ -124,7 +124,7 @@ def _plots(
     for fam, fn, name, needs in (
         ("loo", plot_loo, "loo_heatmap.png", "GetUp-LOO-"),
         ("scale", plot_scaling, "scaling.png", "GetUp-Scale-"),
-        ("shared", plot_shared, "specialist_vs_shared.png", "GetUp-LOO-Wolfgang"),
+        ("shared", plot_shared, "specialist_vs_shared.png", ("GetUp-LOO-Wolfgang", "GetUp-All-")),
     ):
         shown = [
             (label, chosen)
