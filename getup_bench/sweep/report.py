@@ -86,15 +86,21 @@ def _results_table(
     return lines
 
 
+def _by_agent(results: dict[tuple[str, str, str], dict[str, Any]]) -> dict[str, dict[str, dict[str, Any]]]:
+    """``{"<agent>-<preset>": {task: result}}``."""
+    by_agent: dict[str, dict[str, dict[str, Any]]] = defaultdict(dict)
+    for (task, agent, preset), res in results.items():
+        by_agent[f"{agent}-{preset}"][task] = res
+    return by_agent
+
+
 def _trends(results: dict[tuple[str, str, str], dict[str, Any]], paper: dict[str, Any]) -> list[str]:
     """The scaling trend (slope per added morphology, CI, p) of each agent's and the paper's k1..k6 runs."""
     try:
         from getup_bench.leaderboard.render import trend_table
     except ImportError as exc:
         return [f"_Trend skipped: {exc}._"]
-    by_agent: dict[str, dict[str, dict[str, Any]]] = defaultdict(dict)
-    for (task, agent, preset), res in results.items():
-        by_agent[f"{agent}-{preset}"][task] = res
+    by_agent = _by_agent(results)
     lines = []
     for label, chosen in sorted(by_agent.items()):
         rows = trend_table(chosen)
@@ -117,9 +123,7 @@ def _plots(
         from getup_bench.leaderboard.render import plot_loo, plot_scaling, plot_shared
     except ImportError as exc:
         return [f"_Plots skipped: {exc}._"]
-    by_agent: dict[str, dict[str, dict[str, Any]]] = defaultdict(dict)
-    for (task, agent, preset), res in results.items():
-        by_agent[f"{agent}-{preset}"][task] = res
+    by_agent = _by_agent(results)
     lines = []
     for fam, fn, name, needs in (
         ("loo", plot_loo, "loo_heatmap.png", "GetUp-LOO-"),
