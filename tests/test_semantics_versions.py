@@ -177,3 +177,26 @@ def test_eval_split_walks_the_bank_in_order_and_is_the_protocol():
         gym.make("getup_bench:GetUp-Bez1-v1", split="eval").reset(options={"bank_index": 100})
     with pytest.raises(ValueError, match="unknown reset options"):
         gym.make("getup_bench:GetUp-Bez1-v1", split="eval").reset(options={"bank": 3})
+
+
+def test_core_pays_the_balance_term_only_when_it_is_on():
+    import dataclasses
+
+    from getup_bench.backends import make_backend
+    from getup_bench.tasks.core import GetUpCore
+    from getup_bench.tasks.envs import task_banks
+    from getup_bench.tasks.registry import get_spec
+    from getup_bench.tasks.spec import NO_RANDOMIZATION
+
+    robot = builtin("sigmaban")
+    bank = task_banks(get_spec("GetUp-Sigmaban-v2"), [robot], "eval")[0]
+    balanced = dataclasses.replace(sem.V2, fair_balance_weight=2.0, fair_balance_sigma=0.3)
+    rewards = []
+    for s in (sem.V2, balanced):
+        core = GetUpCore(make_backend("mujoco", [robot], 4), [bank], NO_RANDOMIZATION, seed=0, semantics=s)
+        core.reset(np.arange(4), robots=np.zeros(4, dtype=np.int64), bank_index=np.arange(4))
+        rewards.append(np.stack([np.asarray(core.step(np.zeros((4, 5))).reward) for _ in range(3)]))
+        core.close()
+    extra = rewards[1] - rewards[0]
+    assert sem.V2.balance_term is False and balanced.balance_term is True
+    assert np.all(extra > 0) and np.all(extra <= 2.0) and np.ptp(extra) > 0

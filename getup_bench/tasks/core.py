@@ -281,9 +281,8 @@ class GetUpCore:
         h = sem.head_height(final.head_z, final.feet_z, s)
         pitch = sem.trunk_pitch(final.trunk_quat)
         nominal = self._nominal_h[robot]
-        rew = sem.reward(
-            h, pitch, action, self.prev_action, final.self_contact, nominal, s, final.head_over_feet
-        )
+        balance = final.head_over_feet if s.balance_term else None
+        rew = sem.reward(h, pitch, action, self.prev_action, final.self_contact, nominal, s, balance)
         self.steps += 1
         ok = self.backend.asarray(ok)
         terminated = sem.terminated(pitch, final.gyro, s) | ~ok

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import array_api_compat.numpy as _numpy_namespace
 import numpy as np
@@ -56,6 +56,11 @@ class Semantics:
     # distance between the head and the feet midpoint (0: no such term)
     fair_balance_weight: float = 0.0
     fair_balance_sigma: float = 0.2
+
+    @property
+    def balance_term(self) -> bool:
+        """Whether the reward has the head-over-feet term (and so reads ``head_over_feet``)."""
+        return self.reward == "fair" and bool(self.fair_balance_weight)
 
     @property
     def taps(self) -> tuple[int, ...]:
@@ -135,15 +140,19 @@ class Readings:
     feet_z: object
     q: object
     self_contact: object
-    head_over_feet: object  # horizontal distance head - feet midpoint (m)
+    block: object = field(repr=False)
+
+    @property
+    def head_over_feet(self):
+        """Horizontal distance from the head to the feet midpoint (m), computed when read."""
+        b, block = BLOCK_SLICES, self.block
+        feet_xy = 0.5 * (block[:, b["left_foot_pos"]][:, :2] + block[:, b["right_foot_pos"]][:, :2])
+        return array_namespace(block).linalg.vector_norm(block[:, b["head_pos"]][:, :2] - feet_xy, axis=-1)
 
     @classmethod
     def parse(cls, block) -> Readings:
         b = BLOCK_SLICES
-        xp = array_namespace(block)
-        feet_pos = 0.5 * (block[:, b["left_foot_pos"]] + block[:, b["right_foot_pos"]])
-        head_pos = block[:, b["head_pos"]]
-        feet = feet_pos[:, 2]
+        feet = 0.5 * (block[:, b["left_foot_pos"]][:, 2] + block[:, b["right_foot_pos"]][:, 2])
         return cls(
             trunk_quat=block[:, b["trunk_quat"]],
             gyro=block[:, b["gyro"]],
@@ -151,7 +160,7 @@ class Readings:
             feet_z=feet,
             q=block[:, b["q"]],
             self_contact=block[:, b["self_contact"]],
-            head_over_feet=xp.linalg.vector_norm(head_pos[:, :2] - feet_pos[:, :2], axis=-1),
+            block=block,
         )
 
 
@@ -271,7 +280,7 @@ def reward(
     smooth = 0.05 * xp.exp(-xp.linalg.vector_norm(action - prev_action, axis=-1))
     collision = 0.1 * xp.exp(-self_contact_force(self_contact))
     total = up + upright + effort + smooth + collision
-    if sem.reward == "fair" and sem.fair_balance_weight:
+    if sem.balance_term:
         offset = head_over_feet / (sem.fair_balance_sigma * nominal_head_height)
         total = total + sem.fair_balance_weight * xp.exp(-0.5 * offset**2)
     return total
