@@ -280,19 +280,9 @@ def evaluate(policy, robot: Robot, bank: Bank, episodes: int) -> dict:
     q, c = bank.qpos[:episodes], bank.ctrl[:episodes]
     bank = Bank(robot.name, robot.model_hash, bank.split, bank.seed, bank.generator, q, c)
     counter = ContactCounter(robot)
-    live = np.ones(episodes, dtype=bool)
     _, core = make_core(TASK, episodes, split="eval", robots=[robot], banks=[bank], seed=0, progress=False)
-    step = core.step
-
-    def step_and_count(action):  # counts each episode's steps up to the one that ends it
-        res = step(action)
-        counter.count(core, live)
-        live[:] &= ~np.asarray(res.terminated | res.truncated)
-        return res
-
-    core.step = step_and_count
-    try:
-        ep = run_episodes(core, policy, np.arange(episodes))
+    try:  # counts each episode's steps up to the one that ends it
+        ep = run_episodes(core, policy, np.arange(episodes), on_step=lambda c, res, live: counter.count(c, live))
     finally:
         core.close()
     ok = ep["success"]

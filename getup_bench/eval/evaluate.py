@@ -36,7 +36,8 @@ def breakdown(start: np.ndarray, end: np.ndarray) -> dict[str, dict[str, int]]:
 
 def run_episodes(core, policy: PolicyFn, bank_index: np.ndarray, on_step=None) -> dict:
     """Run one episode per bank state of a single-robot core; returns per-episode arrays (and
-    the true relative head height at each episode's last step)."""
+    the true relative head height at each episode's last step). ``on_step(core, res, live)`` is
+    called after every step with its result and the episodes that were still running."""
     n = core.backend.num_envs
     ids = np.arange(n)
     obs = core.reset(ids, robots=np.zeros(n, dtype=np.int64), bank_index=bank_index)
@@ -50,9 +51,9 @@ def run_episodes(core, policy: PolicyFn, bank_index: np.ndarray, on_step=None) -
     for _ in range(core.sem.max_steps):
         action = np.asarray(policy(_to_np(obs).astype(np.float32)), dtype=np.float64)
         res = core.step(action)
-        if on_step is not None:
-            on_step(core)
         live = ~done
+        if on_step is not None:
+            on_step(core, res, live)
         episode_return[live] += _to_np(res.reward)[live]
         ended = live & _to_np(res.terminated | res.truncated).astype(bool)
         success[ended] = _to_np(res.success)[ended]
