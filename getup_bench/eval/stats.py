@@ -189,10 +189,15 @@ class Trend:
         return d
 
 
-def _slope(ks: Sequence[int], samples: Sequence[np.ndarray]) -> np.ndarray:
-    """OLS slope of the pooled points (k, value); samples may carry leading batch axes."""
+def _pooled(ks: Sequence[int], samples: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The points (k, value) of all samples; samples may carry leading batch axes."""
     x = np.concatenate([np.full(s.shape[-1], k, float) for k, s in zip(ks, samples, strict=True)])
-    y = np.concatenate(samples, axis=-1)
+    return x, np.concatenate(samples, axis=-1)
+
+
+def _slope(ks: Sequence[int], samples: Sequence[np.ndarray]) -> np.ndarray:
+    """OLS slope of the pooled points (k, value), per leading batch index."""
+    x, y = _pooled(ks, samples)
     dx = x - x.mean()
     return (y - y.mean(axis=-1, keepdims=True)) @ dx / (dx @ dx)
 
@@ -204,9 +209,8 @@ def trend(values_by_k: dict[int, Sequence[float]], seed: int = 0, n_resamples: i
         raise ValueError(f"a trend needs per-seed values at two or more k, got k = {list(ks)}")
     samples = [_as_array(values_by_k[k]) for k in ks]
     slope = float(_slope(ks, samples))
-    n = sum(len(s) for s in samples)
-    x = np.concatenate([np.full(len(s), k, float) for k, s in zip(ks, samples, strict=True)])
-    y = np.concatenate(samples)
+    x, y = _pooled(ks, samples)
+    n = len(y)
     p = None
     if n > 2 and np.ptp(y) > 0:
         p = float(st.linregress(x, y, alternative="greater").pvalue)
