@@ -57,7 +57,11 @@ def main(argv: list[str] | None = None) -> int:
     B.SHIPPED_DIR.mkdir(exist_ok=True)
     models = [(name, rev) for name in BUILTIN_ROBOTS for rev in revisions(name)]
     if args.only:
-        models = [m for m in models if f"{m[0]}@{m[1]}" in args.only or (m[1] == 1 and m[0] in args.only)]
+        names = {f"{n}@{r}": (n, r) for n, r in models} | {n: (n, 1) for n, _ in models}
+        unknown = [m for m in args.only if m not in names]
+        if unknown:
+            ap.error(f"--only: unknown models {', '.join(unknown)}; valid: {', '.join(names)}")
+        models = [m for m in models if m in {names[o] for o in args.only}]
     for name, rev in models:
         robot = builtin(name, rev)
         stem = name if rev == 1 else f"{name}-rev{rev}"
