@@ -432,6 +432,18 @@ def test_run_eval_compare_and_resume(tiny_presets, tmp_path, capsys):
     capsys.readouterr()
     assert main([*argv, "--seeds", "0", "--steps", "999"]) == 2
     assert "other settings" in capsys.readouterr().err
+    # a preset field added since the run was recorded counts as its default; a changed one does not
+    run_file = root / "run.json"
+    original = run_file.read_text()
+    recorded = json.loads(original)
+    del recorded["hyperparameters"]["lift_share"]
+    run_file.write_text(json.dumps(recorded))
+    assert main([*argv, "--seeds", "0"]) == 0
+    recorded["hyperparameters"]["gamma"] = 0.5
+    run_file.write_text(json.dumps(recorded))
+    assert main([*argv, "--seeds", "0"]) == 2
+    assert "hyperparameters" in capsys.readouterr().err
+    run_file.write_text(original)
 
     # the result names the bank the seeds were evaluated on; seeds on different banks are refused
     ev0_file = root / "seed-0" / "eval.json"

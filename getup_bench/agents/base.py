@@ -15,6 +15,7 @@ import difflib
 import hashlib
 import importlib
 import io
+import json
 import math
 import os
 import re
@@ -212,6 +213,12 @@ class Agent(abc.ABC):
         if "time_limit_s" in hp:
             hp["time_limit_s"] = time_limit(self.preset(preset))  # with the env override, as trained
         return hp
+
+    def hyperparameter_defaults(self, preset: str | None) -> dict[str, Any]:
+        """The preset class's field defaults: what a field added after a run was recorded meant
+        before it existed (as JSON, the form run.json stores)."""
+        fields = dataclasses.fields(self.preset(preset))
+        return json.loads(json.dumps({f.name: f.default for f in fields if f.default is not dataclasses.MISSING}))
 
     def default_steps(self, preset: str | None) -> int:
         return int(getattr(self.preset(preset), "steps", 0))

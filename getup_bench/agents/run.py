@@ -107,10 +107,11 @@ def _settings(cfg: RunConfig, agent: Agent, preset: str, spec: TaskSpec, steps: 
     }
 
 
-def _check_settings(root: Path, settings: dict, extend: bool = False) -> None:
+def _check_settings(root: Path, settings: dict, extend: bool = False, defaults: dict | None = None) -> None:
     """Refuse to mix seeds trained with other settings into one result.
 
-    With ``extend``, a larger ``steps`` is the one change allowed: run.json is updated (seeds
+    A hyperparameter that run.json lacks (a preset field added since) counts as its ``defaults``
+    value, so runs recorded before it existed resume and extend. With ``extend``, a larger ``steps`` is the one change allowed: run.json is updated (seeds
     evaluated below the budget are trained on, see :func:`_reopen_seed`; one process per seed
     may extend the same run).
     """
@@ -121,6 +122,8 @@ def _check_settings(root: Path, settings: dict, extend: bool = False) -> None:
     before = read_record(path, "remove it (it only holds the run's settings) if no seed has trained yet")
     # hyperparameters are compared as JSON (tuples become lists)
     now = json.loads(json.dumps(settings))
+    if isinstance(before.get("hyperparameters"), dict) and defaults:
+        before = {**before, "hyperparameters": {**defaults, **before["hyperparameters"]}}
     diff = sorted(k for k in set(before) | set(now) if before.get(k) != now.get(k))
     if diff and not _has_trained(root):  # an earlier attempt failed before any seed trained
         atomic_write_json(path, settings)
@@ -459,7 +462,7 @@ def run(cfg: RunConfig, log=print) -> dict:
         root.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise RunError(f"cannot create the run folder {root} ({exc}); choose another --out") from None
-    _check_settings(root, settings, cfg.extend)
+    _check_settings(root, settings, cfg.extend, agent.hyperparameter_defaults(preset))
     finished = _finished_seeds(root)
     _check_budgets(root, finished, cfg.seeds, steps, cfg.extend)
     if not cfg.extend:
