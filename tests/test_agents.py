@@ -293,6 +293,67 @@ def test_training_lift_decays_on_schedule(name, tiny_presets, tmp_path, monkeypa
     np.testing.assert_allclose(seen, expected, atol=1e-12)
 
 
+def test_success_driven_lift_steps_down_only_on_enough_standing_episodes():
+    from getup_bench.agents.base import LiftSchedule
+
+    lift = LiftSchedule(0.5, 1000, on_success=0.5)
+    window = LiftSchedule.SUCCESS_WINDOW
+    state = lift.new_state()
+    assert lift.at(0, state) == 0.5
+    lift.record(state, [False] * (window // 2 + 1) + [True] * (window // 2 - 1))
+    assert lift.at(10, state) == 0.5  # 19 of 40 stood: held
+    lift.record(state, [False])  # the window slides: still 19 of the last 40
+    assert lift.at(10, state) == 0.5
+    lift.record(state, [True])  # 20 of the last 40
+    assert lift.at(10, state) == pytest.approx(0.45) and state["outcomes"] == []
+    lift.record(state, [True] * (window - 1))
+    assert lift.at(10, state) == pytest.approx(0.45)  # the new level needs a full window of its own
+    lift.record(state, [True] * window * 20)  # one step per window
+    assert state["level"] == 0 and lift.at(10, state) == 0.0
+    assert lift.at(1000, lift.new_state()) == 0.0  # off at lift_end in any case
+    with pytest.raises(AgentError, match="lift_success=1.5"):
+        LiftSchedule(0.5, 1000, on_success=1.5)
+
+
+def test_success_driven_lift_state_goes_with_the_checkpoint(tiny_presets, tmp_path, monkeypatch):
+    from sb3_contrib import CrossQ
+
+    from getup_bench.agents import sb3
+    from getup_bench.agents.base import save_atomically
+    from getup_bench.tasks.core import GetUpCore
+
+    presets = sb3.CrossQAgent.presets
+    lifted = dataclasses.replace(presets["tiny"], lift_share=0.4, lift_end=10_000, lift_success=0.5)
+    monkeypatch.setitem(presets, "tiny-lift", lifted)
+    seen = []
+    real = GetUpCore.step
+    monkeypatch.setattr(GetUpCore, "step", lambda self, a: seen.append(self.lift_share) or real(self, a))
+    agent = get_agent("crossq")
+    agent.train(SPEC, 120, 0, tmp_path, preset="tiny-lift", progress=False, train_bank_size=32)
+    assert seen and set(seen) == {0.4}  # no episode has ended yet: held at the full share
+    ckpt = tmp_path / sb3.CHECKPOINT
+    model = CrossQ.load(ckpt, device="cpu")
+    assert model.getup_lift_state["level"] == 10
+    model.getup_lift_state = {"level": 5, "outcomes": []}  # as if five windows had stood
+    save_atomically(ckpt, model.save)
+    seen.clear()
+    agent.train(SPEC, 160, 0, tmp_path, preset="tiny-lift", progress=False, train_bank_size=32)
+    assert seen and np.allclose(seen, 0.2)  # the resumed run goes on at its level
+
+    # every step ends both episodes standing: one window (40 episodes) in 20 vec-steps lowers it
+    real_wait = sb3.SB3VecEnv.step_wait
+
+    def all_stand(self):
+        obs, rew, dones, infos = real_wait(self)
+        return obs, rew, np.ones_like(dones), [{**info, "is_success": True} for info in infos]
+
+    monkeypatch.setattr(sb3.SB3VecEnv, "step_wait", all_stand)
+    seen.clear()
+    agent.train(SPEC, 220, 0, tmp_path, preset="tiny-lift", progress=False, train_bank_size=32)
+    np.testing.assert_allclose(seen, [0.2] * 20 + [0.16] * 10)
+    assert CrossQ.load(ckpt, device="cpu").getup_lift_state["level"] == 4
+
+
 def test_a_lift_without_its_end_is_refused_before_training(tiny_presets, tmp_path):
     crossq = get_agent("crossq")
     crossq.set_overrides(["lift_share=0.3"], preset="tiny")

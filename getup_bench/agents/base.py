@@ -22,7 +22,7 @@ import re
 import types
 import typing
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -286,10 +286,21 @@ def time_limit(preset: Any) -> float | None:
 @dataclasses.dataclass(frozen=True)
 class LiftSchedule:
     """The trunk lift in training (:attr:`getup_bench.tasks.core.GetUpCore.lift_share`): ``share``
-    of the robot's weight at the start, falling linearly to 0 at ``end`` transitions (0: none)."""
+    of the robot's weight at the start, falling linearly to 0 at ``end`` transitions (0: none).
+
+    With ``on_success`` > 0 the lift follows training success instead (HoST's curriculum): it is
+    held at its level, and the level drops by a tenth of ``share`` each time at least that fraction
+    of the last :attr:`SUCCESS_WINDOW` training episodes ended standing; at ``end`` it is off in
+    any case. The level and the outcomes so far are :meth:`new_state`'s dict, which
+    :meth:`record` updates and an agent keeps with its checkpoint.
+    """
 
     share: float = 0.0
     end: int = 0
+    on_success: float = 0.0
+
+    SUCCESS_WINDOW: ClassVar[int] = 40
+    LEVELS: ClassVar[int] = 10
 
     def __post_init__(self) -> None:
         if self.share < 0 or (self.share > 0 and self.end <= 0):
@@ -297,9 +308,33 @@ class LiftSchedule:
                 f"lift_share={self.share}, lift_end={self.end}: the lift needs a share >= 0 and, "
                 "when on, lift_end > 0 (the transitions at which it reaches 0), e.g. --set lift_end=150000"
             )
+        if not 0 <= self.on_success <= 1:
+            raise AgentError(
+                f"lift_success={self.on_success}: the training success that lowers the lift is a "
+                "fraction in [0, 1] (0: the linear schedule), e.g. --set lift_success=0.5"
+            )
 
-    def at(self, transitions: int) -> float:
-        return self.share * max(0.0, 1.0 - transitions / self.end) if self.share else 0.0
+    def new_state(self) -> dict[str, Any]:
+        return {"level": self.LEVELS, "outcomes": []}
+
+    def at(self, transitions: int, state: dict[str, Any] | None = None) -> float:
+        if not self.share or transitions >= self.end:
+            return 0.0
+        if self.on_success:
+            return self.share * (state or self.new_state())["level"] / self.LEVELS
+        return self.share * (1.0 - transitions / self.end)
+
+    def record(self, state: dict[str, Any], successes: Iterable[bool]) -> None:
+        """Add finished training episodes' outcomes to ``state``; lower its level when enough of the
+        last window stood (the window then starts afresh, at the new level)."""
+        if not self.on_success:
+            return
+        outcomes = state["outcomes"]
+        for stood in successes:
+            outcomes = [*outcomes, bool(stood)][-self.SUCCESS_WINDOW :]
+            if len(outcomes) == self.SUCCESS_WINDOW and sum(outcomes) >= self.on_success * self.SUCCESS_WINDOW:
+                state["level"], outcomes = max(0, state["level"] - 1), []
+        state["outcomes"] = outcomes
 
 
 class _KeepOpen(io.BytesIO):

@@ -131,9 +131,14 @@ class OffPolicyPreset:
     # GetUpCore.lift_share). Evaluation never has it.
     lift_share: float = 0.0
     lift_end: int = 0
+    # > 0: the lift follows training success instead (LiftSchedule.on_success), off at lift_end
+    lift_success: float = 0.0
 
     def __post_init__(self) -> None:
-        LiftSchedule(self.lift_share, self.lift_end)  # refuses a lift without its end
+        self.lift()  # refuses a lift without its end
+
+    def lift(self) -> LiftSchedule:
+        return LiftSchedule(self.lift_share, self.lift_end, self.lift_success)
 
     def kwargs(self) -> dict[str, Any]:
         return dict(
@@ -289,19 +294,30 @@ class _CheckpointCallback(BaseCallback):
 
 
 class LiftCallback(BaseCallback):
-    """Sets the trunk lift of the training env before each step from the transitions so far (a
-    resumed run continues the schedule)."""
+    """Sets the trunk lift of the training env before each step. A success-driven lift's state
+    is an attribute of the model, so it is saved with each checkpoint and a resumed run goes on
+    from it (a linear one follows the transitions so far)."""
+
+    STATE = "getup_lift_state"
 
     def __init__(self, core, schedule: LiftSchedule):
         super().__init__()
         self.core, self.schedule = core, schedule
 
     def _on_training_start(self) -> None:
-        self.core.lift_share = self.schedule.at(self.num_timesteps)
+        if getattr(self.model, self.STATE, None) is None:
+            setattr(self.model, self.STATE, self.schedule.new_state())
+        self._set()
 
     def _on_step(self) -> bool:
-        self.core.lift_share = self.schedule.at(self.num_timesteps)
+        infos, dones = self.locals["infos"], self.locals["dones"]
+        state = getattr(self.model, self.STATE)
+        self.schedule.record(state, (infos[i].get("is_success", False) for i in np.flatnonzero(dones)))
+        self._set()
         return True
+
+    def _set(self) -> None:
+        self.core.lift_share = self.schedule.at(self.num_timesteps, getattr(self.model, self.STATE))
 
     def _on_rollout_end(self) -> None:
         self.logger.record("train/lift_share", self.core.lift_share)
@@ -376,7 +392,7 @@ class SB3Agent(Agent):
                 ColoredNoiseCallback(p.exploration_noise_beta, episode, seed + model.num_timesteps)
             )
         if p.lift_share:
-            callbacks.append(LiftCallback(env.core, LiftSchedule(p.lift_share, p.lift_end)))
+            callbacks.append(LiftCallback(env.core, p.lift()))
         try:
             model.learn(
                 max(0, steps - model.num_timesteps),
