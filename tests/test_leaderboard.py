@@ -386,6 +386,34 @@ def _policies(folder: Path, seeds: int) -> Path:
     return folder
 
 
+def test_a_replacement_adds_seeds_and_nothing_else(board, tmp_path, capsys):
+    first = submit(make_result(tmp_path / "two.json", rates=(0.5, 0.62)), board, name="me",
+                   policies_dir=_policies(tmp_path / "run", 2), render=False)  # fmt: skip
+    _, old = store.find_entry(board, first.entry_id)
+    old_files = [board / p["file"] for p in old["policies"]]
+    run = _policies(tmp_path / "run", 3)
+    three = make_result(tmp_path / "three.json", rates=(0.5, 0.62, 0.9))
+    # a seed retrained to another outcome, a dropped seed, another task or nothing new: refused
+    retrained = make_result(tmp_path / "retrained.json", rates=(0.5, 0.7, 0.9))
+    _refused(board, [str(retrained), "--replaces", first.entry_id, "--policies", str(run)], capsys, "seed 1 differs")
+    dropped = make_result(tmp_path / "dropped.json", rates=(0.5,))
+    _refused(board, [str(dropped), "--replaces", first.entry_id[:8]], capsys, "seed 1 of that entry is missing")
+    other = make_result(tmp_path / "other.json", rates=(0.5, 0.62, 0.9), task="GetUp-LOO-Bez1-v1")
+    _refused(board, [str(other), "--replaces", first.entry_id], capsys, "its task is GetUp-LOO-Wolfgang-v1")
+    again = make_result(tmp_path / "again.json", rates=(0.5, 0.62), created="2026-01-02T00:00:00Z")
+    _refused(board, [str(again), "--replaces", first.entry_id], capsys, "duplicate")
+    reported = next(e for e in store.load_board(board, "loo")["entries"] if e["status"] == "reported")
+    _refused(board, [str(three), "--replaces", reported["entry_id"]], capsys, "a reported row")
+    _refused(board, [str(three), "--replaces", "ffffff"], capsys, "no entry 'ffffff'")
+
+    assert main(["submit", str(three), "--replaces", first.entry_id[:8], "--policies", str(run), "--name", "me",
+                 "--leaderboards", str(board), "--no-render"]) == 0  # fmt: skip
+    assert f"replaces {first.entry_id[:8]}" in capsys.readouterr().out
+    ids = [e["entry_id"] for e in store.load_board(board, "loo")["entries"]]
+    assert first.entry_id not in ids and store.entry_id(json.loads(three.read_text())) in ids
+    assert not any(f.exists() for f in old_files)  # the replaced entry's policies left with it
+
+
 def test_verify_round_trip(board, tmp_path, monkeypatch, capsys):
     res = make_result(tmp_path / "r.json", rates=(0.5, 0.62))
     sub = submit(res, board, name="me", policies_dir=_policies(tmp_path / "run", 2), render=False)

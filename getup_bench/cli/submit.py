@@ -17,11 +17,13 @@ def run(args: argparse.Namespace) -> int:
         sub = submit(
             args.result, directory, name=args.name or getpass.getuser(), url=args.url, policy_path=args.policy,
             policy_seed=args.policy_seed, policies_dir=args.policies, render=not args.no_render,
+            replaces=args.replaces,
         )  # fmt: skip
     except (SubmissionError, store.LeaderboardError) as exc:
         raise CliError(f"submission refused: {exc}") from None
     where = f"rank {sub.rank}" if sub.rank else "provisional: " + "; ".join(sub.standing["reasons"])
-    print(f"submitted {sub.entry_id} to {sub.board} ({sub.task}, {where})")
+    replaced = f"; replaces {args.replaces}" if args.replaces else ""
+    print(f"submitted {sub.entry_id} to {sub.board} ({sub.task}, {where}){replaced}")
     return 0
 
 
@@ -34,6 +36,8 @@ def register(sub) -> None:
                    help="the run folder: every seed's ONNX policy (seed-K/policy.onnx), so all seeds can be verified")
     p.add_argument("--policy", help="one seed's ONNX policy ([N,27] float32 -> [N,5])")
     p.add_argument("--policy-seed", type=int, help="which seed of the result the ONNX policy is")
+    p.add_argument("--replaces", metavar="ENTRY",
+                   help="the entry (id or unique prefix) this result adds seeds to: it leaves the board, with its policies")
     p.add_argument("--leaderboards", help="leaderboard folder (default: the repository's leaderboards/)")
     p.add_argument("--no-render", action="store_true", help="do not regenerate README.md and plots")
     p.set_defaults(func=run)

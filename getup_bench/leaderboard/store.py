@@ -397,12 +397,15 @@ def all_entries(directory: str | os.PathLike) -> list[dict[str, Any]]:
 
 def find_entry(directory: str | os.PathLike, ref: str) -> tuple[str, dict[str, Any]]:
     """``(family, entry)`` for an entry id or a unique prefix of one (at least 6 hex digits)."""
+    return match_entry(load_all(directory), ref, directory)
+
+
+def match_entry(boards: dict[str, dict[str, Any]], ref: str, directory: str | os.PathLike) -> tuple[str, dict[str, Any]]:
+    """:func:`find_entry` among loaded ``boards``."""
     ref = ref.strip().lower()
     if len(ref) < 6:
         raise LeaderboardError(f"entry id {ref!r} is too short (give at least 6 hex digits)")
-    hits = [
-        (f, e) for f, b in load_all(directory).items() for e in b["entries"] if e["entry_id"].startswith(ref)
-    ]
+    hits = [(f, e) for f, b in boards.items() for e in b["entries"] if e["entry_id"].startswith(ref)]
     if not hits:
         raise LeaderboardError(f"no entry {ref!r} in {directory}")
     if len(hits) > 1:

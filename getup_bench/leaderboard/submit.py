@@ -168,6 +168,33 @@ def check_text(name: str, url: str | None) -> None:
         raise SubmissionError(f"--name must be one line of printable text, got {name[:80]!r}")
 
 
+def check_replacement(old: dict[str, Any], new: dict[str, Any]) -> None:
+    """A replacement adds seeds to an entry and changes nothing else: the same task, agent and
+    preset, and every seed the entry had with the same steps and outcomes (so no seed can be
+    dropped or retrained)."""
+    ref = f"--replaces {old['entry_id']}"
+    if old["status"] == "reported":
+        raise SubmissionError(f"{ref}: a reported row is not replaced by a submission")
+    for what, key in (("task", ("task", "id")), ("agent", ("agent", "name")), ("preset", ("agent", "preset"))):
+        a, b = old[key[0]][key[1]], new[key[0]][key[1]]
+        if a != b:
+            raise SubmissionError(f"{ref}: its {what} is {a}, this result's {b}; a replacement only adds seeds")
+    seeds = {s["seed"]: s for s in new["seeds"]}
+    for before in old["seeds"]:
+        after = seeds.get(before["seed"])
+        if after is None:
+            raise SubmissionError(f"{ref}: seed {before['seed']} of that entry is missing here; a replacement keeps every seed")
+        same = after["env_steps"] == before["env_steps"] and {
+            r: v["successes"] for r, v in after["per_robot"].items()
+        } == {r: v["successes"] for r, v in before["per_robot"].items()}
+        if not same:
+            raise SubmissionError(
+                f"{ref}: seed {before['seed']} differs from that entry's (steps or successes); a replacement keeps every seed as it was"
+            )
+    if len(seeds) == len(old["seeds"]):
+        raise SubmissionError(f"{ref}: this result has no seed that entry lacks; nothing to replace")
+
+
 def submit(
     result_path: str | os.PathLike,
     directory: str | os.PathLike,
@@ -178,10 +205,14 @@ def submit(
     policy_seed: int | None = None,
     policies_dir: str | os.PathLike | None = None,
     render: bool = True,
+    replaces: str | None = None,
     max_result_bytes: int = MAX_RESULT_BYTES,
     max_onnx_bytes: int = onnx_policy.MAX_ONNX_BYTES,
 ) -> Submission:
-    """Validate ``result_path`` and merge it into ``directory``'s leaderboard (status ``submitted``)."""
+    """Validate ``result_path`` and merge it into ``directory``'s leaderboard (status ``submitted``).
+
+    ``replaces``: the id (or a unique prefix) of an entry this result adds seeds to; it leaves the
+    board, with its policies, once the new entry is saved (see :func:`check_replacement`)."""
     check_text(name, url)
     result, onnx = prepare(
         result_path, policy_path=policy_path, policy_seed=policy_seed, policies_dir=policies_dir,
@@ -205,6 +236,11 @@ def submit(
                     f"duplicate: this result is already on the leaderboard as entry {entry['entry_id']} "
                     f"({other['status']}, submitted by {other['submitter']['name']})"
                 )
+        old = None
+        if replaces is not None:
+            _, old = store.match_entry(boards, replaces, directory)
+            check_replacement(old, entry)
+            board["entries"].remove(old)
         board["entries"].append(entry)
         store.rerank(board)
         errors = store.board_errors(board)
@@ -219,6 +255,10 @@ def submit(
             for w in written:
                 w.unlink(missing_ok=True)
             raise
+        kept = {p["file"] for p in policies}
+        for p in old["policies"] if old else []:
+            if p["file"] not in kept:
+                (directory / p["file"]).unlink(missing_ok=True)
         if render:
             from getup_bench.leaderboard.render import render_all
 
