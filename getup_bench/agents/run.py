@@ -111,9 +111,9 @@ def _check_settings(root: Path, settings: dict, extend: bool = False, defaults: 
     """Refuse to mix seeds trained with other settings into one result.
 
     A hyperparameter that run.json lacks (a preset field added since) counts as its ``defaults``
-    value, so runs recorded before it existed resume and extend. With ``extend``, a larger ``steps`` is the one change allowed: run.json is updated (seeds
-    evaluated below the budget are trained on, see :func:`_reopen_seed`; one process per seed
-    may extend the same run).
+    value, so runs recorded before it existed resume and extend. With ``extend``, a larger
+    ``steps`` is the one change allowed: run.json is updated (seeds evaluated below the budget are
+    trained on, see :func:`_reopen_seed`; one process per seed may extend the same run).
     """
     path = root / "run.json"
     if not path.exists():

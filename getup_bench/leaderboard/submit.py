@@ -255,10 +255,8 @@ def submit(
             for w in written:
                 w.unlink(missing_ok=True)
             raise
-        kept = {p["file"] for p in policies}
-        for p in old["policies"] if old else []:
-            if p["file"] not in kept:
-                (directory / p["file"]).unlink(missing_ok=True)
+        for p in old["policies"] if old else []:  # named by the old entry's id, never the new one's
+            (directory / p["file"]).unlink(missing_ok=True)
         if render:
             from getup_bench.leaderboard.render import render_all
 
