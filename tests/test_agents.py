@@ -354,6 +354,64 @@ def test_success_driven_lift_state_goes_with_the_checkpoint(tiny_presets, tmp_pa
     assert CrossQ.load(ckpt, device="cpu").getup_lift_state["level"] == 4
 
 
+def test_a_lift_by_posture_lowers_each_posture_on_its_own_episodes():
+    from getup_bench.agents.base import LiftSchedule
+
+    lift = LiftSchedule(0.6, 1000, on_success=0.5, by_posture=True)
+    window = LiftSchedule.POSTURE_WINDOW
+    state = lift.new_state()
+    assert [lift.at(0, state, p) for p in ("prone", "supine", "side_or_other")] == [0.6] * 3
+    # prone starts stand, supine ones do not: only prone's lift goes down
+    lift.record(state, [True, False] * window, ["prone", "supine"] * window)
+    assert lift.at(10, state, "prone") == pytest.approx(0.54) and lift.at(10, state, "supine") == 0.6
+    assert state["postures"]["prone"]["outcomes"] == [] and len(state["postures"]["supine"]["outcomes"]) == window
+    lift.record(state, [True] * window, ["supine"] * window)
+    assert lift.at(10, state, "supine") == pytest.approx(0.54) and lift.at(10, state, "side_or_other") == 0.6
+    assert lift.at(1000, state, "side_or_other") == 0.0  # off at lift_end in any case
+    with pytest.raises(AgentError, match="start posture"):
+        lift.record(state, [True, True], ["prone"])
+    with pytest.raises(AgentError, match="lift_by_posture=True"):
+        LiftSchedule(0.6, 1000, by_posture=True)
+
+
+def test_a_lift_by_posture_gives_each_slot_its_posture_share_in_training(tiny_presets, tmp_path, monkeypatch):
+    from sb3_contrib import CrossQ
+
+    from getup_bench.agents import sb3
+    from getup_bench.tasks.banks import POSTURES
+    from getup_bench.tasks.core import GetUpCore
+
+    presets = sb3.CrossQAgent.presets
+    lifted = dataclasses.replace(
+        presets["tiny"], lift_share=0.4, lift_end=10_000, lift_success=0.5, lift_by_posture=True
+    )
+    monkeypatch.setitem(presets, "tiny-lift", lifted)
+    seen = []
+    real = GetUpCore.step
+
+    def record(self, a):
+        seen.append((np.copy(self.lift_share), np.asarray(POSTURES)[self.start_posture]))
+        return real(self, a)
+
+    monkeypatch.setattr(GetUpCore, "step", record)
+    # every step ends both episodes standing from a prone start: 20 prone episodes in 10 vec-steps
+    real_wait = sb3.SB3VecEnv.step_wait
+
+    def prone_stand(self):
+        obs, rew, dones, infos = real_wait(self)
+        ended = {"is_success": True, "start_posture": "prone"}
+        return obs, rew, np.ones_like(dones), [{**info, **ended} for info in infos]
+
+    monkeypatch.setattr(sb3.SB3VecEnv, "step_wait", prone_stand)
+    get_agent("crossq").train(SPEC, 60, 0, tmp_path, preset="tiny-lift", progress=False, train_bank_size=32)
+    for k, (shares, posture) in enumerate(seen):
+        prone_share = 0.4 - 0.04 * (k // 10)  # lowered after each 10 vec-steps
+        want = np.where(posture == "prone", prone_share, 0.4)
+        np.testing.assert_allclose(shares, want, err_msg=f"vec-step {k}")
+    state = CrossQ.load(tmp_path / sb3.CHECKPOINT, device="cpu").getup_lift_state
+    assert state["postures"]["prone"]["level"] == 7 and state["postures"]["supine"]["level"] == 10
+
+
 def test_a_lift_without_its_end_is_refused_before_training(tiny_presets, tmp_path):
     crossq = get_agent("crossq")
     crossq.set_overrides(["lift_share=0.3"], preset="tiny")

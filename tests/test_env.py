@@ -182,6 +182,26 @@ def test_core_reports_the_true_relative_head_height_that_success_uses():
     assert np.all(np.abs(core.pitch) < np.pi)
 
 
+def test_each_slot_knows_its_start_posture_as_the_evaluation_classes_it():
+    from getup_bench.tasks.banks import postures, start_poses
+
+    spec, core = make_core("GetUp-Sigmaban-v2", 100, split="eval", seed=0, progress=False)
+    core.reset(np.arange(100), robots=np.zeros(100, dtype=np.int64), bank_index=np.arange(100))
+    want = postures(start_poses(core.robots[0], core.banks[0])[0])
+    got = np.asarray(POSTURES)[core.start_posture]
+    assert {"prone", "supine"} <= set(want) and (got == want).mean() >= 0.98  # one physics step apart
+    env = GetUpVectorEnv("GetUp-Sigmaban-v2", num_envs=4, split="eval", seed=0)
+    env.reset(seed=0)
+    first = np.asarray(POSTURES)[env.core.start_posture].copy()
+    for _ in range(sem.V2.max_steps):
+        _, _, term, trunc, info = env.step(np.zeros((4, 5)))
+        if (done := term | trunc).any():
+            break
+    assert info["start_posture"][done].tolist() == first[done].tolist()
+    assert set(info["start_posture"][~done]) <= {""}
+    env.close()
+
+
 def test_banks_rebuild_bit_identically_and_splits_are_disjoint():
     robot = robot_lib.builtin("bez1")
     a, b = generate_bank(robot, 24, seed=11), generate_bank(robot, 24, seed=11)

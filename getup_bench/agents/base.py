@@ -30,6 +30,7 @@ import numpy as np
 
 from getup_bench._io import atomic_write_bytes, atomic_write_text
 from getup_bench.tasks import semantics as sem
+from getup_bench.tasks.banks import POSTURES
 from getup_bench.tasks.spec import TaskSpec
 
 VMAX = 2 * math.pi  # rad/s: the action bound (uhg-spec §3)
@@ -291,15 +292,22 @@ class LiftSchedule:
     With ``on_success`` > 0 the lift follows training success instead (HoST's curriculum): it is
     held at its level, and the level drops by a tenth of ``share`` each time at least that fraction
     of the last :attr:`SUCCESS_WINDOW` training episodes ended standing; at ``end`` it is off in
-    any case. The level and the outcomes so far are :meth:`new_state`'s dict, which
+    any case. With ``by_posture`` each start posture (:data:`~getup_bench.tasks.banks.POSTURES`)
+    has a level of its own, lowered by its own episodes' outcomes over a window of
+    :attr:`POSTURE_WINDOW`, so a way up found from one posture does not take the lift away from
+    the others. The levels and the outcomes so far are :meth:`new_state`'s dict, which
     :meth:`record` updates and an agent keeps with its checkpoint.
     """
 
     share: float = 0.0
     end: int = 0
     on_success: float = 0.0
+    by_posture: bool = False
 
     SUCCESS_WINDOW: ClassVar[int] = 40
+    # smaller: each posture sees about a third to a half of the episodes, and all its levels
+    # should be passable within the ~1,000 episodes of a 300k-step run
+    POSTURE_WINDOW: ClassVar[int] = 20
     LEVELS: ClassVar[int] = 10
 
     def __post_init__(self) -> None:
@@ -313,28 +321,56 @@ class LiftSchedule:
                 f"lift_success={self.on_success}: the training success that lowers the lift is a "
                 "fraction in [0, 1] (0: the linear schedule), e.g. --set lift_success=0.5"
             )
+        if self.by_posture and not (self.share and self.on_success):
+            raise AgentError(
+                "lift_by_posture=True lowers a success-driven lift per start posture: it needs "
+                "lift_share, lift_end and lift_success too, e.g. --set lift_share=0.6 --set "
+                "lift_end=200000 --set lift_success=0.5"
+            )
 
     def new_state(self) -> dict[str, Any]:
+        if self.by_posture:
+            return {"postures": {p: {"level": self.LEVELS, "outcomes": []} for p in POSTURES}}
         return {"level": self.LEVELS, "outcomes": []}
 
-    def at(self, transitions: int, state: dict[str, Any] | None = None) -> float:
+    def at(self, transitions: int, state: dict[str, Any] | None = None, posture: str | None = None) -> float:
+        """The share now; with ``by_posture``, that of episodes starting in ``posture``."""
         if not self.share or transitions >= self.end:
             return 0.0
         if self.on_success:
-            return self.share * (state or self.new_state())["level"] / self.LEVELS
+            state = state or self.new_state()
+            level = state["postures"][posture]["level"] if self.by_posture else state["level"]
+            return self.share * level / self.LEVELS
         return self.share * (1.0 - transitions / self.end)
 
-    def record(self, state: dict[str, Any], successes: Iterable[bool]) -> None:
-        """Add finished training episodes' outcomes to ``state``; lower its level when enough of the
-        last window stood (the window then starts afresh, at the new level)."""
+    def record(
+        self, state: dict[str, Any], successes: Iterable[bool], postures: Iterable[str | None] | None = None
+    ) -> None:
+        """Add finished training episodes' outcomes (and, with ``by_posture``, their start
+        postures) to ``state``; lower a level when enough of its last window stood (the window
+        then starts afresh, at the new level)."""
         if not self.on_success:
             return
-        outcomes = state["outcomes"]
+        if not self.by_posture:
+            self._record(state, successes, self.SUCCESS_WINDOW)
+            return
+        successes, postures = list(successes), list(postures or [])
+        if len(postures) != len(successes) or not set(postures) <= set(POSTURES):
+            raise AgentError(
+                f"a lift by posture needs each ended episode's start posture (one of {POSTURES}), "
+                f"got {postures!r} for {len(successes)} episode(s)"
+            )
+        for p in POSTURES:
+            mine = [stood for stood, q in zip(successes, postures, strict=True) if q == p]
+            self._record(state["postures"][p], mine, self.POSTURE_WINDOW)
+
+    def _record(self, group: dict[str, Any], successes: Iterable[bool], window: int) -> None:
+        outcomes = group["outcomes"]
         for stood in successes:
-            outcomes = [*outcomes, bool(stood)][-self.SUCCESS_WINDOW :]
-            if len(outcomes) == self.SUCCESS_WINDOW and sum(outcomes) >= self.on_success * self.SUCCESS_WINDOW:
-                state["level"], outcomes = max(0, state["level"] - 1), []
-        state["outcomes"] = outcomes
+            outcomes = [*outcomes, bool(stood)][-window:]
+            if len(outcomes) == window and sum(outcomes) >= self.on_success * window:
+                group["level"], outcomes = max(0, group["level"] - 1), []
+        group["outcomes"] = outcomes
 
 
 class _KeepOpen(io.BytesIO):

@@ -45,6 +45,7 @@ from getup_bench.agents.base import (
     trusted,
 )
 from getup_bench.agents.colored_noise import ColoredNoiseCallback
+from getup_bench.tasks.banks import POSTURES
 from getup_bench.tasks.core import _to_np
 from getup_bench.tasks.envs import GetUpVectorEnv
 from getup_bench.tasks.spec import TaskSpec
@@ -83,6 +84,7 @@ class SB3VecEnv(VecEnv):
                 "is_success": bool(info["is_success"][i]),
                 "time_to_stand": float(info["time_to_stand"][i]),
                 "robot": str(info["robot"][i]),
+                "start_posture": str(info["start_posture"][i]),
             }
         return _to_np(obs).astype(np.float32), _to_np(rew).astype(np.float32), dones, infos
 
@@ -133,12 +135,15 @@ class OffPolicyPreset:
     lift_end: int = 0
     # > 0: the lift follows training success instead (LiftSchedule.on_success), off at lift_end
     lift_success: float = 0.0
+    # with lift_success: one level per start posture (prone, supine, side), each lowered by the
+    # success of its own episodes (LiftSchedule.by_posture)
+    lift_by_posture: bool = False
 
     def __post_init__(self) -> None:
         self.lift()  # refuses a lift without its end
 
     def lift(self) -> LiftSchedule:
-        return LiftSchedule(self.lift_share, self.lift_end, self.lift_success)
+        return LiftSchedule(self.lift_share, self.lift_end, self.lift_success, self.lift_by_posture)
 
     def kwargs(self) -> dict[str, Any]:
         return dict(
@@ -311,16 +316,30 @@ class LiftCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         infos, dones = self.locals["infos"], self.locals["dones"]
-        state = getattr(self.model, self.STATE)
-        self.schedule.record(state, (infos[i].get("is_success", False) for i in np.flatnonzero(dones)))
+        ended = [infos[i] for i in np.flatnonzero(dones)]
+        self.schedule.record(
+            getattr(self.model, self.STATE),
+            [info.get("is_success", False) for info in ended],
+            [info.get("start_posture") for info in ended],
+        )
         self._set()
         return True
 
     def _set(self) -> None:
-        self.core.lift_share = self.schedule.at(self.num_timesteps, getattr(self.model, self.STATE))
+        state = getattr(self.model, self.STATE)
+        if self.schedule.by_posture:  # each slot's share by its episode's start posture
+            shares = [self.schedule.at(self.num_timesteps, state, p) for p in POSTURES]
+            self.core.lift_share = np.asarray(shares)[_to_np(self.core.start_posture)]
+        else:
+            self.core.lift_share = self.schedule.at(self.num_timesteps, state)
 
     def _on_rollout_end(self) -> None:
-        self.logger.record("train/lift_share", self.core.lift_share)
+        state = getattr(self.model, self.STATE)
+        if self.schedule.by_posture:
+            for p in POSTURES:
+                self.logger.record(f"train/lift_share_{p}", self.schedule.at(self.num_timesteps, state, p))
+        else:
+            self.logger.record("train/lift_share", self.core.lift_share)
 
 
 def _train_starts(spec: TaskSpec, p: OffPolicyPreset, train_bank_size: int | None) -> dict[str, Any]:

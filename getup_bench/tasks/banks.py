@@ -370,9 +370,17 @@ POSTURES = ("prone", "supine", "side_or_other")
 POSTURE_PITCH = np.deg2rad(30.0)  # trunk pitch beyond which a state is prone (+) or supine (-)
 
 
+def posture_index(pitch):
+    """The index into :data:`POSTURES` of each trunk pitch (numpy or torch, int64)."""
+    xp = sem.array_namespace(pitch)
+    prone, supine = pitch > POSTURE_PITCH, pitch < -POSTURE_PITCH
+    one = xp.ones_like(pitch, dtype=xp.int64)
+    return xp.where(prone, 0 * one, xp.where(supine, one, 2 * one))
+
+
 def postures(pitch: np.ndarray) -> np.ndarray:
     """The :data:`POSTURES` name of each trunk pitch."""
-    return np.where(pitch > POSTURE_PITCH, POSTURES[0], np.where(pitch < -POSTURE_PITCH, POSTURES[1], POSTURES[2]))
+    return np.asarray(POSTURES)[posture_index(np.asarray(pitch))]
 
 
 def bank_summary(robot: Robot, bank: Bank) -> dict:

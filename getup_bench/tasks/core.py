@@ -16,7 +16,7 @@ from getup_bench._lagged import LaggedCopies
 from getup_bench.backends.base import Backend
 from getup_bench.robots.robot import PITCH_DOFS, Robot
 from getup_bench.tasks import semantics as sem
-from getup_bench.tasks.banks import Bank
+from getup_bench.tasks.banks import Bank, posture_index
 from getup_bench.tasks.spec import DomainRandomization
 
 
@@ -137,8 +137,11 @@ class GetUpCore:
         # The true (undelayed) head height as a fraction of H and trunk pitch after the last step.
         self.relative_head_height = zeros(n)
         self.pitch = zeros(n)
+        #: The start posture of each slot's episode (index into tasks.banks.POSTURES).
+        self.start_posture = self.steps * 0
         #: Training aid (off: 0): an upward force on the trunk of this share of the robot's weight,
-        #: applied in every step whose trunk starts within LIFT_MAX_TILT_DEG of upright.
+        #: applied in every step whose trunk starts within LIFT_MAX_TILT_DEG of upright. One share
+        #: for every slot, or an array of one per slot.
         self.lift_share = 0.0
         self._weight = backend.asarray(
             [r.total_mass * float(np.linalg.norm(r.model.opt.gravity)) for r in self.robots], f64
@@ -218,6 +221,7 @@ class GetUpCore:
         self.stand_step[ids] = 0
         block = be.read()[ids]
         now = sem.Readings.parse(block)
+        self.start_posture[ids] = posture_index(sem.trunk_pitch(now.trunk_quat))
         off = None if self.imu_rotation is None else self.imu_rotation[ids]
         q = be.read_q()[ids] if self.sem.q_after_step else now.q
         h = sem.head_height(now.head_z, now.feet_z, self.sem)
@@ -285,7 +289,7 @@ class GetUpCore:
         target = sem.next_ctrl(
             self.ctrl, action, self.time_ratio, self._ctrl_lo[robot], self._ctrl_hi[robot], s
         )
-        if self.lift_share > 0 or self._lift_held:
+        if self._lift_wanted() or self._lift_held:
             self._hold_lift(robot)
         blocks, ok = self.backend.step(self.ctrl, target, s.substeps, s.taps)
         delayed, lagged, final = (sem.Readings.parse(blocks[i]) for i in range(3))
@@ -330,7 +334,11 @@ class GetUpCore:
         upright = self.trunk_up() > np.cos(np.deg2rad(LIFT_MAX_TILT_DEG))
         self._lift = self.xp.where(upright, self._weight[robot] * self.lift_share, self._lift * 0)
         self.backend.set_lift(self._lift)
-        self._lift_held = self.lift_share > 0
+        self._lift_held = self._lift_wanted()
+
+    def _lift_wanted(self) -> bool:
+        share = self.lift_share
+        return share > 0 if isinstance(share, float | int) else bool(self.xp.any(share > 0))
 
     def close(self) -> None:
         """Close the backend (which checks its last call), after checking the last actions."""

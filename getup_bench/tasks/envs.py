@@ -21,7 +21,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from getup_bench.backends import make_backend
 from getup_bench.robots.robot import Robot
 from getup_bench.tasks import semantics as sem
-from getup_bench.tasks.banks import Bank, load_or_build
+from getup_bench.tasks.banks import POSTURES, Bank, load_or_build
 from getup_bench.tasks.core import GetUpCore, _to_np
 from getup_bench.tasks.registry import DEPRECATED, get_spec
 from getup_bench.tasks.spec import NO_RANDOMIZATION, DomainRandomization, TaskSpec
@@ -308,6 +308,7 @@ class GetUpEnv(gym.Env):
             info["is_success"] = bool(_to_np(res.success)[0])
             info["time_to_stand"] = float(_to_np(res.time_to_stand)[0])
             info["unstable"] = bool(_to_np(res.unstable)[0])
+            info["start_posture"] = POSTURES[int(_to_np(self.core.start_posture)[0])]
             self._started = False
         return _to_np(res.obs)[0], float(_to_np(res.reward)[0]), term, trunc, info
 
@@ -355,7 +356,8 @@ class GetUpVectorEnv(VectorEnv):
     """``num_envs`` get-up episodes stepped together; finished envs reset in the same step.
 
     ``infos`` holds per-env arrays: ``robot`` (the robot of the step's episode), and where an episode ended (mask
-    ``_final_obs``): ``final_obs``, ``is_success``, ``time_to_stand``, ``unstable``.
+    ``_final_obs``): ``final_obs``, ``is_success``, ``time_to_stand``, ``unstable``, ``start_posture`` (its
+    start state's tasks.banks.POSTURES name).
 
     Return types follow the backend: numpy arrays on ``backend="mujoco"``; on ``backend="warp"`` the
     observations, rewards, ``terminated`` and ``truncated`` are torch tensors on the env's device
@@ -424,6 +426,9 @@ class GetUpVectorEnv(VectorEnv):
     def _robot_names(self) -> np.ndarray:
         return self.core.robot_names[_to_np(self.core.backend.env_robot)]
 
+    def _start_postures(self) -> np.ndarray:
+        return np.asarray(POSTURES)[_to_np(self.core.start_posture)]
+
     def step(self, actions):
         if self._obs is None:
             raise gym.error.ResetNeeded("call reset() before step()")
@@ -441,6 +446,8 @@ class GetUpVectorEnv(VectorEnv):
             infos["_time_to_stand"] = done_np
             infos["unstable"] = _to_np(res.unstable).astype(bool) & done_np
             infos["_unstable"] = done_np
+            infos["start_posture"] = np.where(done_np, self._start_postures(), "")
+            infos["_start_posture"] = done_np
             ids = np.flatnonzero(done_np)
             fresh = self.core.reset(ids)
             obs = obs.clone() if hasattr(obs, "clone") else obs.copy()
