@@ -64,7 +64,8 @@ def test_a_released_lift_leaves_no_force_in_the_cpu_rollout():
     """After a lift, slots stepped with zero lift follow exactly a backend that never had one."""
     robot = builtin("bez1")
     q, c = np.tile(robot.nominal_qpos, (N, 1)), np.tile(robot.hold_ctrl(), (N, 1))
-    lifted, fresh = (make_backend("mujoco", [robot], N) for _ in range(2))
+    # one thread: a rollout then always runs in data 0, so the check below is not left to scheduling
+    lifted, fresh = (make_backend("mujoco", [robot], N, num_threads=1) for _ in range(2))
     lifted.set_state(np.arange(N), 0, q, c)
     lifted.set_lift(np.full(N, 50.0))
     lifted.advance(np.arange(N), 5)

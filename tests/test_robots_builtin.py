@@ -36,7 +36,9 @@ MODEL_HASHES = {
     "nugus": "bea0971f56a2dfce",
 }
 # The first morphologies of GetUp-Procedural-* (sample_morphology from default_rng(0)).
-PROCEDURAL_HASHES = ("831fbbcca749e319", "b9c14b3d33d8156e", "c335e70904a64860", "3cd4d6e6e8467c8d")
+# Compiled under the pinned MuJoCo (4.0.1, with its mujoco-core wheel); the built-in models above are
+# unchanged by that build, the procedural ones (MjSpec-built) hash differently from earlier builds.
+PROCEDURAL_HASHES = ("daf16d245843f7a2", "13ba3ab96ddae113", "0a119aa49bd3e3af", "62ff2aa9c9e5b6d6")
 
 
 def _id(m: mujoco.MjModel, kind, name: str) -> int:
