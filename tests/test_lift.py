@@ -60,12 +60,12 @@ def test_the_lift_is_held_only_where_the_trunk_is_near_upright_and_released_at_z
     core.step(np.zeros((16, 5)))  # off: the core no longer touches the backend's lift
 
 
-def test_a_released_lift_leaves_no_force_in_the_cpu_rollout():
+@pytest.mark.parametrize("threads", [1, 2])
+def test_a_released_lift_leaves_no_force_in_the_cpu_rollout(threads):
     """After a lift, slots stepped with zero lift follow exactly a backend that never had one."""
     robot = builtin("bez1")
     q, c = np.tile(robot.nominal_qpos, (N, 1)), np.tile(robot.hold_ctrl(), (N, 1))
-    # one thread: a rollout then always runs in data 0, so the check below is not left to scheduling
-    lifted, fresh = (make_backend("mujoco", [robot], N, num_threads=1) for _ in range(2))
+    lifted, fresh = (make_backend("mujoco", [robot], N, num_threads=threads) for _ in range(2))
     lifted.set_state(np.arange(N), 0, q, c)
     lifted.set_lift(np.full(N, 50.0))
     lifted.advance(np.arange(N), 5)
@@ -77,7 +77,8 @@ def test_a_released_lift_leaves_no_force_in_the_cpu_rollout():
         ctrl = np.tile(robot.nominal_qpos[7:][robot.pitch_qpos[0] - 7], (N, 1))
         blocks.append(be.step(ctrl, ctrl + 0.1, 10, [5, 10])[0])
     np.testing.assert_array_equal(blocks[0], blocks[1])
-    assert not any(d.xfrc_applied.any() for d in lifted._datas[0])
+    if threads == 1:  # with more, which data a rollout runs in is left to scheduling
+        assert not any(d.xfrc_applied.any() for d in lifted._datas[0])
 
 
 def test_set_lift_wants_one_force_per_slot():

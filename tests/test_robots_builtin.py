@@ -36,8 +36,8 @@ MODEL_HASHES = {
     "nugus": "bea0971f56a2dfce",
 }
 # The first morphologies of GetUp-Procedural-* (sample_morphology from default_rng(0)).
-# Compiled under the pinned MuJoCo (4.0.1, with its mujoco-core wheel); the built-in models above are
-# unchanged by that build, the procedural ones (MjSpec-built) hash differently from earlier builds.
+# These changed once with no change to the builder and the same MuJoCo version (the built-in
+# hashes above held): a mismatch may come from the installed MuJoCo build, not only the builder.
 PROCEDURAL_HASHES = ("daf16d245843f7a2", "13ba3ab96ddae113", "0a119aa49bd3e3af", "62ff2aa9c9e5b6d6")
 
 
