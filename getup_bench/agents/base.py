@@ -131,6 +131,8 @@ class Policy(abc.ABC):
     suffix: ClassVar[str] = ".pt"
     #: environment steps (transitions) the policy was trained for, where known
     env_steps: int | None = None
+    #: how the policy was chosen among the training's checks, where it was (train.json records it)
+    selection: dict[str, Any] | None = None
 
     @abc.abstractmethod
     def __call__(self, obs: np.ndarray) -> np.ndarray: ...

@@ -273,6 +273,8 @@ def train_seed(
         "steps_budget": steps,
         "train_wall_time_s": wall,
     }
+    if policy.selection is not None:
+        record["selection"] = policy.selection
     atomic_write_json(train_file, record)
     attempt.unlink(missing_ok=True)
     return policy, record

@@ -45,6 +45,7 @@ from getup_bench.agents.base import (
     trusted,
 )
 from getup_bench.agents.colored_noise import ColoredNoiseCallback
+from getup_bench.eval.evaluate import TrainingStartCheck
 from getup_bench.tasks.banks import POSTURES
 from getup_bench.tasks.core import _to_np
 from getup_bench.tasks.envs import GetUpVectorEnv
@@ -138,9 +139,20 @@ class OffPolicyPreset:
     # with lift_success: one level per start posture (prone, supine, side), each lowered by the
     # success of its own episodes (LiftSchedule.by_posture)
     lift_by_posture: bool = False
+    # model selection (as the paper's EvalCallback "best model"): every select_every transitions
+    # and at the end, the deterministic policy from select_episodes fixed training starts per
+    # training robot (TrainingStartCheck); the policy that stood from most of them is the seed's
+    # policy (0: the final policy). The evaluation banks are never seen.
+    select_every: int = 0
+    select_episodes: int = 20
 
     def __post_init__(self) -> None:
         self.lift()  # refuses a lift without its end
+        if self.select_every < 0 or self.select_episodes < 1:
+            raise ValueError(
+                f"select_every must be >= 0 and select_episodes >= 1, got {self.select_every} and "
+                f"{self.select_episodes}"
+            )
 
     def lift(self) -> LiftSchedule:
         return LiftSchedule(self.lift_share, self.lift_end, self.lift_success, self.lift_by_posture)
@@ -342,6 +354,67 @@ class LiftCallback(BaseCallback):
             self.logger.record("train/lift_share", self.core.lift_share)
 
 
+class SelectionCallback(BaseCallback):
+    """Every ``every`` transitions and at the end of training: the model's deterministic policy
+    on ``check`` (a :class:`~getup_bench.eval.evaluate.TrainingStartCheck`). A model that stands
+    from at least as many starts as the best so far (ties: the higher mean return) is saved as
+    ``selected-<steps>.zip``; later checks win ties. The history is an attribute of the model, so
+    it goes with each checkpoint. Earlier selected models are removed when training ends or
+    resumes (not before: a resumed run goes back to its checkpoint's choice, which it needs)."""
+
+    STATE = "getup_selection_state"
+    PATTERN = "selected-*.zip"
+
+    def __init__(self, out_dir: Path, every: int, check, policy_class: type[SB3Policy]):
+        super().__init__()
+        self.out_dir, self.every, self.check, self.policy_class = out_dir, every, check, policy_class
+        self.last = 0
+
+    @property
+    def state(self) -> dict[str, Any]:
+        return getattr(self.model, self.STATE)
+
+    def selected_file(self) -> Path | None:
+        best = self.state["best"]
+        return None if best is None else self.out_dir / f"selected-{best['steps']}.zip"
+
+    def _on_training_start(self) -> None:
+        if getattr(self.model, self.STATE, None) is None:
+            setattr(self.model, self.STATE, {"checks": [], "best": None})
+        self.last = self.num_timesteps
+        self._remove_unselected()
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps - self.last >= self.every:
+            self._check()
+        return True
+
+    def _on_training_end(self) -> None:
+        if not self.state["checks"] or self.state["checks"][-1]["steps"] != self.num_timesteps:
+            self._check()
+        self._remove_unselected()
+
+    def _remove_unselected(self) -> None:
+        keep = self.selected_file()
+        for f in self.out_dir.glob(self.PATTERN):
+            if f != keep:
+                f.unlink()
+                f.with_name(f.name + ".sha256").unlink(missing_ok=True)
+
+    def _check(self) -> None:
+        self.last = self.num_timesteps
+        # the check must not move training's random streams: a run with selection trains the same
+        # model as one without
+        with torch.random.fork_rng(devices=[]):
+            score = {"steps": int(self.num_timesteps), **self.check(self.policy_class(self.model))}
+        self.state["checks"].append(score)
+        self.logger.record("eval/training_starts_stood", score["stood"] / score["episodes"])
+        best = self.state["best"]
+        if best is None or (score["stood"], score["mean_return"]) >= (best["stood"], best["mean_return"]):
+            self.state["best"] = score
+            save_atomically(self.selected_file(), self.model.save)
+
+
 def _train_starts(spec: TaskSpec, p: OffPolicyPreset, train_bank_size: int | None) -> dict[str, Any]:
     """GetUpVectorEnv keywords for the training start states: the task's banks, with the
     near-standing share the preset asks for."""
@@ -412,6 +485,11 @@ class SB3Agent(Agent):
             )
         if p.lift_share:
             callbacks.append(LiftCallback(env.core, p.lift()))
+        selection = None
+        if p.select_every:
+            check = TrainingStartCheck(spec, p.select_episodes, train_bank_size)
+            selection = SelectionCallback(out, p.select_every, check, self.policy_class)
+            callbacks.insert(1, selection)  # before the checkpoint, which then records the check
         try:
             model.learn(
                 max(0, steps - model.num_timesteps),
@@ -422,7 +500,19 @@ class SB3Agent(Agent):
         finally:
             bar.close()
             venv.close()
-        return self.policy_class(model)
+            if selection is not None:
+                selection.check.close()
+        if selection is None:
+            return self.policy_class(model)
+        chosen = self.policy_class(self.algo.load(trusted(selection.selected_file()), device="cpu"))
+        chosen.env_steps = int(model.num_timesteps)  # the training spent, not the chosen model's age
+        chosen.selection = {
+            "selected_steps": selection.state["best"]["steps"],
+            "every": p.select_every,
+            "episodes_per_robot": p.select_episodes,
+            "checks": selection.state["checks"],
+        }
+        return chosen
 
 
 class CrossQAgent(SB3Agent):
@@ -458,6 +548,25 @@ class CrossQAgent(SB3Agent):
             gradient_steps=1,  # one update per vec-step (4 transitions): UTD 0.25, CPU-friendly
             renorm_warmup_steps=10_000,
             checkpoint_every=20_000,
+        ),
+        # the CPU recipe (docs/results.md): `fast` for 300k transitions with the success-driven
+        # trunk lift and the selection of the policy on training starts; one core per seed
+        "cpu": CrossQPreset(
+            steps=300_000,
+            num_envs=4,
+            net_arch=(256, 256),
+            learning_rate=1e-3,
+            buffer_size=200_000,
+            learning_starts=2_000,
+            train_freq=1,
+            gradient_steps=1,
+            renorm_warmup_steps=10_000,
+            checkpoint_every=20_000,
+            lift_share=0.6,
+            lift_end=200_000,
+            lift_success=0.5,
+            select_every=20_000,
+            select_episodes=20,
         ),
     }
 

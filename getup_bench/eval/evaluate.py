@@ -116,3 +116,48 @@ def evaluate_policy(
             start = postures(start_poses(robot, bank)[0][:n])
             results[robot.base_name]["breakdown"] = breakdown(start, outcomes(ep, core.sem))
     return results
+
+
+class TrainingStartCheck:
+    """A model-selection check that never sees the evaluation banks: the deterministic policy run
+    once from each of ``episodes`` fixed states of every training robot's training bank (spread
+    evenly over the bank), under evaluation conditions (no domain randomization, no lift)."""
+
+    def __init__(self, task: str | TaskSpec, episodes: int, train_bank_size: int | None = None):
+        if episodes < 1:
+            raise ValueError(f"a training-start check needs at least 1 episode per robot, got {episodes}")
+        self.spec = resolve_spec(task)
+        self.episodes = int(episodes)
+        self.train_bank_size = train_bank_size
+        self._cores: list[tuple[object, np.ndarray]] | None = None
+
+    def _build(self) -> list[tuple[object, np.ndarray]]:
+        robots = task_robots(self.spec, "train")
+        banks = task_banks(self.spec, robots, "train", progress=False, train_size=self.train_bank_size)
+        cores = []
+        for robot, bank in zip(robots, banks, strict=True):
+            n = min(self.episodes, len(bank))
+            index = np.unique(np.linspace(0, len(bank) - 1, n).round().astype(np.int64))
+            _, core = make_core(
+                self.spec, len(index), split="eval", robots=[robot], banks=[bank], seed=0, progress=False
+            )
+            cores.append((core, index))
+        return cores
+
+    def __call__(self, policy: PolicyFn) -> dict[str, float | int]:
+        """``{stood, episodes, mean_return}`` over all training robots."""
+        if self._cores is None:
+            self._cores = self._build()
+        stood = episodes = 0
+        returns = []
+        for core, index in self._cores:
+            ep = run_episodes(core, policy, index)
+            stood += int(ep["success"].sum())
+            episodes += len(index)
+            returns.append(ep["return"])
+        return {"stood": stood, "episodes": episodes, "mean_return": float(np.concatenate(returns).mean())}
+
+    def close(self) -> None:
+        for core, _ in self._cores or ():
+            core.close()
+        self._cores = None
