@@ -424,6 +424,108 @@ def test_a_lift_without_its_end_is_refused_before_training(tiny_presets, tmp_pat
     assert not (tmp_path / "f").exists()
 
 
+def _with_selection(monkeypatch, every=60, episodes=3):
+    from getup_bench.agents import sb3
+
+    presets = sb3.CrossQAgent.presets
+    monkeypatch.setitem(presets, "tiny-select", dataclasses.replace(presets["tiny"], select_every=every, select_episodes=episodes))
+
+
+def _scripted_checks(monkeypatch, stood_at: dict[int, int]):
+    """Replace the training-start check by scores chosen per step; records the steps checked."""
+    from getup_bench.eval.evaluate import TrainingStartCheck
+
+    checked = []
+
+    def score(self, policy):
+        checked.append(policy.env_steps)
+        return {"stood": stood_at[policy.env_steps], "episodes": 3, "mean_return": 1.0}
+
+    monkeypatch.setattr(TrainingStartCheck, "__call__", score)
+    return checked
+
+
+def test_selection_does_not_change_what_is_trained(tiny_presets, tmp_path, monkeypatch):
+    """The checks run the deterministic policy on their own cores: the run trains bit for bit the
+    model a run without them trains (so a selection only chooses among the same training's models)."""
+    import torch
+    from sb3_contrib import CrossQ
+
+    _with_selection(monkeypatch)
+    kw = dict(progress=False, train_bank_size=32)
+    plain = get_agent("crossq").train(SPEC, 200, 0, tmp_path / "plain", preset="tiny", **kw)
+    chosen = get_agent("crossq").train(SPEC, 200, 0, tmp_path / "select", preset="tiny-select", **kw)
+    final = CrossQ.load(tmp_path / "select" / "checkpoint.zip", device="cpu").policy.state_dict()
+    assert all(torch.equal(v, final[k]) for k, v in plain.model.policy.state_dict().items())
+    sel = chosen.selection
+    assert [c["steps"] for c in sel["checks"]] == [60, 120, 180, 200]  # every 60 and at the end
+    assert all(c["episodes"] == 3 for c in sel["checks"]) and chosen.env_steps == 200
+    best = max(sel["checks"][::-1], key=lambda c: (c["stood"], c["mean_return"]))  # ties: the later
+    assert sel["selected_steps"] == best["steps"] == chosen.model.num_timesteps
+    assert sorted(f.name for f in (tmp_path / "select").glob("selected-*")) == [
+        f"selected-{best['steps']}.zip", f"selected-{best['steps']}.zip.sha256"
+    ]
+
+
+def test_selection_keeps_the_model_that_stood_most_and_goes_on_after_a_resume(tiny_presets, tmp_path, monkeypatch):
+    _with_selection(monkeypatch)
+    checked = _scripted_checks(monkeypatch, {60: 1, 120: 3, 180: 3, 200: 2, 240: 0})
+    agent, kw = get_agent("crossq"), dict(preset="tiny-select", progress=False, train_bank_size=32)
+    policy = agent.train(SPEC, 120, 0, tmp_path, **kw)
+    assert checked == [60, 120] and policy.selection["selected_steps"] == 120
+    (tmp_path / "selected-999.zip").write_bytes(b"from an attempt the checkpoint does not know")
+    policy = agent.train(SPEC, 240, 0, tmp_path, **kw)
+    assert checked == [60, 120, 180, 240]  # the history came back with the checkpoint
+    assert policy.selection["selected_steps"] == 180 and policy.model.num_timesteps == 180  # a tie: the later
+    assert policy.env_steps == 240
+    assert [c["stood"] for c in policy.selection["checks"]] == [1, 3, 3, 0]
+    assert sorted(f.name for f in tmp_path.glob("selected-*.zip")) == ["selected-180.zip"]
+
+
+def test_run_records_the_selection_in_train_json(tiny_presets, tmp_path, monkeypatch):
+    _with_selection(monkeypatch, every=80, episodes=2)
+    argv = ["run", "--agent", "crossq", "--preset", "tiny-select", "--task", TASK, "--out", str(tmp_path)]
+    assert main([*argv, *QUICK, "--steps", "160"]) == 0
+    train = json.loads((tmp_path / TASK / "crossq-tiny-select" / "seed-0" / "train.json").read_text())
+    assert train["env_steps"] == 160 and train["selection"]["every"] == 80
+    assert [c["steps"] for c in train["selection"]["checks"]] == [80, 160]
+    assert train["selection"]["selected_steps"] in (80, 160)
+
+
+def test_the_training_start_check_runs_training_states_under_evaluation_conditions():
+    from getup_bench.agents.baselines import ZeroPolicy
+    from getup_bench.eval.evaluate import TrainingStartCheck
+    from getup_bench.tasks.envs import task_banks, task_robots
+
+    spec = get_spec("GetUp-LOO-Wolfgang-v2")
+    check = TrainingStartCheck(spec, 2, train_bank_size=32)
+    try:
+        score = check(ZeroPolicy())
+        robots = task_robots(spec, "train")
+        assert score["episodes"] == 2 * len(robots) and score["stood"] >= 0
+        train_banks = task_banks(spec, robots, "train", train_size=32)
+        for (core, index), bank in zip(check._cores, train_banks, strict=True):
+            assert core.banks[0].hash == bank.hash and index.tolist() == [0, 31]
+            assert core.dr == spec.eval_randomization  # no domain randomization
+            assert np.all(core.lift_share == 0)
+    finally:
+        check.close()
+    with pytest.raises(ValueError, match="at least 1 episode"):
+        TrainingStartCheck(spec, 0)
+
+
+def test_selection_settings_are_checked_and_the_cpu_preset_is_fast_with_the_lift_and_selection(tiny_presets):
+    crossq = get_agent("crossq")
+    crossq.set_overrides(["select_every=-1"], preset="tiny")
+    with pytest.raises(AgentError, match="select_every=-1.*select_every >= 0"):
+        crossq.preset("tiny")
+    fast, cpu = get_agent("crossq").hyperparameters("fast"), get_agent("crossq").hyperparameters("cpu")
+    differs = {k: cpu[k] for k in fast if fast[k] != cpu[k]}
+    assert differs == {
+        "steps": 300_000, "lift_share": 0.6, "lift_end": 200_000, "lift_success": 0.5, "select_every": 20_000
+    }  # fmt: skip
+
+
 def test_resume_unpickles_only_what_the_run_wrote(tiny_presets, tmp_path):
     """Checkpoints are pickles: a changed or unrecorded one is refused before it is loaded."""
     agent = get_agent("crossq")

@@ -37,6 +37,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 from getup_bench.agents.base import (
     Agent,
+    AgentError,
     LiftSchedule,
     Policy,
     ProgressBar,
@@ -149,9 +150,10 @@ class OffPolicyPreset:
     def __post_init__(self) -> None:
         self.lift()  # refuses a lift without its end
         if self.select_every < 0 or self.select_episodes < 1:
-            raise ValueError(
-                f"select_every must be >= 0 and select_episodes >= 1, got {self.select_every} and "
-                f"{self.select_episodes}"
+            raise AgentError(
+                f"select_every={self.select_every}, select_episodes={self.select_episodes}: the "
+                "selection needs select_every >= 0 (0: off) and select_episodes >= 1, e.g. "
+                "--set select_every=20000"
             )
 
     def lift(self) -> LiftSchedule:
