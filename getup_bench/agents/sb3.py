@@ -16,8 +16,9 @@ CrossQ preset ``paper`` (uhg-spec §12) and what SB3's CrossQ (sb3-contrib) shar
 * ``train_freq=4`` counts vec-env steps in SB3 as in SBX (both use SB3's off-policy loop): every
   4 vec-steps = 64 transitions the model does ``gradient_steps=512`` updates (UTD 8).
 * differs: torch vs JAX numerics; sb3-contrib's BatchRenorm has only a warm-up phase (no linear
-  relaxation of r_max/d_max); SBX's "best model" selection by EvalCallback is not reproduced:
-  getup-bench evaluates the final policy.
+  relaxation of r_max/d_max); the released training keeps the "best model" of an EvalCallback
+  (5 episodes, mean reward, every 25k steps); ``paper`` evaluates the final policy, and
+  ``select_every`` (preset ``cpu``) selects by success from fixed training starts instead.
 """
 
 from __future__ import annotations
