@@ -23,6 +23,7 @@ CrossQ preset ``paper`` (uhg-spec §12) and what SB3's CrossQ (sb3-contrib) shar
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -518,6 +519,20 @@ class SB3Agent(Agent):
         return chosen
 
 
+_CROSSQ_FAST = CrossQPreset(
+    steps=60_000,
+    num_envs=4,
+    net_arch=(256, 256),
+    learning_rate=1e-3,
+    buffer_size=200_000,
+    learning_starts=2_000,
+    train_freq=1,
+    gradient_steps=1,  # one update per vec-step (4 transitions): UTD 0.25, CPU-friendly
+    renorm_warmup_steps=10_000,
+    checkpoint_every=20_000,
+)
+
+
 class CrossQAgent(SB3Agent):
     """CrossQ (sb3-contrib): the paper's algorithm (uhg-spec §12)."""
 
@@ -540,37 +555,13 @@ class CrossQAgent(SB3Agent):
             policy_delay=3,
             checkpoint_every=50_000,
         ),
-        "fast": CrossQPreset(
-            steps=60_000,
-            num_envs=4,
-            net_arch=(256, 256),
-            learning_rate=1e-3,
-            buffer_size=200_000,
-            learning_starts=2_000,
-            train_freq=1,
-            gradient_steps=1,  # one update per vec-step (4 transitions): UTD 0.25, CPU-friendly
-            renorm_warmup_steps=10_000,
-            checkpoint_every=20_000,
-        ),
+        "fast": _CROSSQ_FAST,
         # the CPU recipe (docs/results.md): `fast` for 300k transitions with the success-driven
         # trunk lift and the selection of the policy on training starts; one core per seed
-        "cpu": CrossQPreset(
-            steps=300_000,
-            num_envs=4,
-            net_arch=(256, 256),
-            learning_rate=1e-3,
-            buffer_size=200_000,
-            learning_starts=2_000,
-            train_freq=1,
-            gradient_steps=1,
-            renorm_warmup_steps=10_000,
-            checkpoint_every=20_000,
-            lift_share=0.6,
-            lift_end=200_000,
-            lift_success=0.5,
-            select_every=20_000,
-            select_episodes=20,
-        ),
+        "cpu": dataclasses.replace(
+            _CROSSQ_FAST, steps=300_000, lift_share=0.6, lift_end=200_000, lift_success=0.5,
+            select_every=20_000, select_episodes=20,
+        ),  # fmt: skip
     }
 
 
