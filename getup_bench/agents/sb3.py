@@ -378,13 +378,18 @@ class SelectionCallback(BaseCallback):
     def state(self) -> dict[str, Any]:
         return getattr(self.model, self.STATE)
 
+    def best(self) -> dict[str, Any] | None:
+        """The check that stood most (ties: the higher mean return, then the later), if any."""
+        checks = self.state["checks"]
+        return max(reversed(checks), key=_selection_key) if checks else None
+
     def selected_file(self) -> Path | None:
-        best = self.state["best"]
+        best = self.best()
         return None if best is None else self.out_dir / f"selected-{best['steps']}.zip"
 
     def _on_training_start(self) -> None:
         if getattr(self.model, self.STATE, None) is None:
-            setattr(self.model, self.STATE, {"checks": [], "best": None})
+            setattr(self.model, self.STATE, {"checks": []})
         self.last = self.num_timesteps
         self._remove_unselected()
 
@@ -413,10 +418,12 @@ class SelectionCallback(BaseCallback):
             score = {"steps": int(self.num_timesteps), **self.check(self.policy_class(self.model))}
         self.state["checks"].append(score)
         self.logger.record("eval/training_starts_stood", score["stood"] / score["episodes"])
-        best = self.state["best"]
-        if best is None or (score["stood"], score["mean_return"]) >= (best["stood"], best["mean_return"]):
-            self.state["best"] = score
+        if self.best() is score:
             save_atomically(self.selected_file(), self.model.save)
+
+
+def _selection_key(check: dict[str, Any]) -> tuple[int, float]:
+    return check["stood"], check["mean_return"]
 
 
 def _train_starts(spec: TaskSpec, p: OffPolicyPreset, train_bank_size: int | None) -> dict[str, Any]:
@@ -511,7 +518,7 @@ class SB3Agent(Agent):
         chosen = self.policy_class(self.algo.load(trusted(selection.selected_file()), device="cpu"))
         chosen.env_steps = int(model.num_timesteps)  # the training spent, not the chosen model's age
         chosen.selection = {
-            "selected_steps": selection.state["best"]["steps"],
+            "selected_steps": selection.best()["steps"],
             "every": p.select_every,
             "episodes_per_robot": p.select_episodes,
             "checks": selection.state["checks"],
