@@ -974,6 +974,7 @@ def test_fastsac_trains_resumes_and_exports(tiny_presets, tmp_path, preset):
     saved = FastSACPolicy.load(again.save(tmp_path / "policy.pt"))
     assert np.allclose(saved(OBS), act, atol=1e-6)
     assert np.allclose(_ort(again.export_onnx(tmp_path / "p.onnx"), OBS), act, atol=1e-4)
+    assert np.allclose(OnnxPolicy.load(tmp_path / "p.onnx")(OBS), act, atol=1e-4)  # as `eval --policy` loads it
     (tmp_path / CHECKPOINT).write_bytes(b"crafted")  # a checkpoint this run did not write is refused
     with pytest.raises(AgentError, match="not loaded, as it could run code"):
         agent.train(SPEC, 288, 0, tmp_path, preset=preset, progress=False, train_bank_size=32)

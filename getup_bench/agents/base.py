@@ -438,7 +438,11 @@ def export_torch_onnx(module: Any, path: str | os.PathLike) -> Path:
             opset_version=17,
             dynamo=False,
         )
-        return atomic_write_bytes(path, f.read_bytes())
+        data = f.read_bytes()
+    from getup_bench.agents.baselines import OnnxPolicy  # baselines imports this module
+
+    OnnxPolicy(data, source=f"exported {type(module).__name__}")  # what `eval --policy` will accept
+    return atomic_write_bytes(path, data)
 
 
 class ProgressBar:

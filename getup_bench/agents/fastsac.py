@@ -134,8 +134,9 @@ class Actor(nn.Module):
         self.net = _mlp([OBS_DIM, *hidden, 2 * ACT_DIM], None, 0)
 
     def dist(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        mean, log_std = self.net(self.norm(obs)).chunk(2, dim=-1)
-        return mean, log_std.clamp(*LOG_STD)
+        # slices, not chunk: the exported graph then keeps its static action width
+        out = self.net(self.norm(obs))
+        return out[..., :ACT_DIM], out[..., ACT_DIM:].clamp(*LOG_STD)
 
     def sample(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """A squashed Gaussian sample in [-1, 1] and its log-probability."""
