@@ -12,17 +12,18 @@ terminated). Prints a markdown table; ``--out`` keeps the counts as JSON.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 import torch
 
-from getup_bench.agents.base import get_agent
+from getup_bench._io import atomic_write_json
+from getup_bench.agents.base import AgentError, get_agent
 from getup_bench.agents.baselines import OnnxPolicy
 from getup_bench.eval.evaluate import OUTCOMES, evaluate_policy
 from getup_bench.leaderboard import zoo
+from getup_bench.leaderboard.store import LeaderboardError
 from getup_bench.tasks.banks import POSTURES
-from getup_bench.tasks.registry import get_spec
+from getup_bench.tasks.registry import UnknownTaskError, get_spec
 
 
 def load(ref: str, agent: str):
@@ -54,15 +55,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("policies", nargs="+", metavar="LABEL=POLICY")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
-    spec = get_spec(args.task)
-    rows = {}
-    for item in args.policies:
-        label, _, ref = item.partition("=")
-        rows[label] = evaluate_policy(load(ref or label, args.agent), spec, by_posture=True)
+    try:  # every policy is loaded before the first evaluation, so a bad one fails at once
+        spec = get_spec(args.task)
+        policies = {label: load(ref or label, args.agent) for label, _, ref in (p.partition("=") for p in args.policies)}
+    except (AgentError, LeaderboardError, UnknownTaskError) as exc:
+        print(f"posture_breakdown: {exc}", file=sys.stderr)
+        return 2
+    rows = {label: evaluate_policy(policy, spec, by_posture=True) for label, policy in policies.items()}
     print("\n".join(table(rows)))
     if args.out:
-        with open(args.out, "w") as f:
-            json.dump({"task": args.task, "spec_hash": spec.hash, "rows": rows}, f, indent=1)
+        atomic_write_json(args.out, {"task": args.task, "spec_hash": spec.hash, "rows": rows})
     return 0
 
 

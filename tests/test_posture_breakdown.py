@@ -1,0 +1,48 @@
+"""tools/posture_breakdown.py: counts by start posture and ending, and one-line errors for bad input."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+from getup_bench.agents.baselines import ZeroPolicy
+from getup_bench.tasks.banks import POSTURES
+
+TOOL = Path(__file__).resolve().parents[1] / "tools" / "posture_breakdown.py"
+
+
+@pytest.fixture(scope="module")
+def tool():
+    spec = importlib.util.spec_from_file_location("posture_breakdown", TOOL)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_counts_every_evaluation_state_once(tool, tmp_path, capsys):
+    policy = ZeroPolicy().export_onnx(tmp_path / "zero.onnx")
+    out = tmp_path / "counts.json"
+    assert tool.main(["--task", "GetUp-Sigmaban-v2", "--out", str(out), f"zero={policy}"]) == 0
+    row = json.loads(out.read_text())["rows"]["zero"]["sigmaban"]
+    breakdown = row["breakdown"]
+    assert set(breakdown) == set(POSTURES)
+    assert sum(sum(b.values()) for b in breakdown.values()) == row["episodes"] == 100
+    assert sum(b["stood"] for b in breakdown.values()) == row["successes"] == 0
+    assert "| zero | sigmaban |" in capsys.readouterr().out
+
+
+def test_a_bad_policy_fails_before_any_evaluation(tool, tmp_path, capsys):
+    good = ZeroPolicy().export_onnx(tmp_path / "zero.onnx")
+    bad = tmp_path / "bad.onnx"
+    bad.write_bytes(b"not a model")
+    out = tmp_path / "counts.json"
+    argv = ["--task", "GetUp-Sigmaban-v2", "--out", str(out), f"a={good}", f"b={bad}"]
+    assert tool.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("posture_breakdown: ") and "bad.onnx: not an ONNX model" in err and "\n" not in err
+    assert not out.exists()
+    assert tool.main(["--task", "GetUp-Nobody-v2", "a=zoo:4a4dcc81:s0"]) == 2
+    assert "unknown task id 'GetUp-Nobody-v2'" in capsys.readouterr().err
