@@ -424,6 +424,25 @@ def test_a_lift_without_its_end_is_refused_before_training(tiny_presets, tmp_pat
     assert not (tmp_path / "f").exists()
 
 
+def test_crouch_starts_join_the_training_banks_and_their_share_is_checked(tiny_presets, tmp_path, monkeypatch):
+    import dataclasses
+
+    from getup_bench.agents import sb3
+    from getup_bench.tasks import banks
+
+    crossq = get_agent("crossq")
+    crossq.set_overrides(["crouch_start_share=1.0"], preset="tiny")
+    with pytest.raises(AgentError, match=r"crouch_start_share=1.0: .* in \[0, 1\)"):
+        crossq.preset("tiny")
+    monkeypatch.setattr(banks, "CROUCH_BANK_SIZE", 4)
+    preset = dataclasses.replace(sb3.CrossQAgent.presets["tiny"], crouch_start_share=0.2)
+    starts = sb3._train_starts(SPEC, preset, 32)
+    (bank,) = starts["banks"]
+    assert bank.generator.endswith("+crouch0.2") and len(bank) == 40  # 32 drops + 8 crouches
+    plain = sb3._train_starts(SPEC, sb3.CrossQAgent.presets["tiny"], 32)
+    assert plain == {"train_bank_size": 32}
+
+
 def _with_selection(monkeypatch, every=60, episodes=3):
     from getup_bench.agents import sb3
 

@@ -128,3 +128,24 @@ def test_standing_share_reweights_only_the_training_starts():
     assert np.array_equal(more.qpos[: fallen.sum()], bank.qpos[fallen])  # every fallen start kept once
     with pytest.raises(B.BankError, match=r"standing share must be in \[0, 1\)"):
         B.with_standing_share(robot, bank, 1.0)
+
+
+def test_crouch_starts_are_settled_upright_crouches_mixed_in_at_their_share():
+    robot, b = robot_lib.builtin("sigmaban"), BankSpec()
+    crouches = B.crouch_bank(robot, 12, seed=0, threads=2)
+    assert len(crouches) == 12 and crouches.generator == B.CROUCH_GENERATOR
+    assert crouches.hash == B.crouch_bank(robot, 12, seed=0, threads=1).hash  # deterministic
+    assert crouches.hash != B.crouch_bank(robot, 12, seed=1, threads=2).hash
+    pitch, height = B.start_poses(robot, crouches)
+    assert (np.abs(pitch) < np.deg2rad(B.CROUCH_MAX_TILT_DEG)).all()
+    assert (height >= B.CROUCH_MIN_HEIGHT * robot.nominal_head_height).all()
+    assert (height < 1.0 * robot.nominal_head_height).all()  # crouched, not standing tall
+    bank = B.load_or_build(robot, "train", b.train_seed, b.train_size, b.train_generator)
+    mixed = B.with_crouch_share(robot, bank, 0.2, crouches)
+    assert mixed.generator == f"{bank.generator}+crouch0.2"
+    assert abs((len(mixed) - len(bank)) / len(mixed) - 0.2) < 0.01
+    assert np.array_equal(mixed.qpos[: len(bank)], bank.qpos)  # every fallen start kept once
+    assert np.array_equal(mixed.qpos[len(bank) : len(bank) + 12], crouches.qpos)
+    assert B.with_crouch_share(robot, bank, 0.0, crouches) is bank
+    with pytest.raises(B.BankError, match=r"crouch share must be in \[0, 1\)"):
+        B.with_crouch_share(robot, bank, 1.0, crouches)

@@ -129,6 +129,9 @@ class OffPolicyPreset:
     checkpoint_every: int = 50_000  # transitions between checkpoints (model + replay buffer)
     # share of training starts drawn from the bank's near-standing states (0: the task's bank as is)
     standing_start_share: float = 0.0
+    # share of training starts drawn from settled deep crouches and bent-knee sitting states
+    # (banks.crouch_bank, 512 per robot, the same for every seed; 0: none)
+    crouch_start_share: float = 0.0
     # exploration noise with power spectrum 1/f**beta along each episode (0: SB3's white noise,
     # 1: pink; agents/colored_noise.py)
     exploration_noise_beta: float = 0.0
@@ -151,6 +154,9 @@ class OffPolicyPreset:
 
     def __post_init__(self) -> None:
         self.lift()  # refuses a lift without its end
+        for name in ("standing_start_share", "crouch_start_share"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise AgentError(f"{name}={getattr(self, name)}: a share of the training starts is in [0, 1), e.g. --set {name}=0.2")
         if self.select_every < 0 or self.select_episodes < 1:
             raise AgentError(
                 f"select_every={self.select_every}, select_episodes={self.select_episodes}: the "
@@ -428,15 +434,22 @@ def _selection_key(check: dict[str, Any]) -> tuple[int, float]:
 
 def _train_starts(spec: TaskSpec, p: OffPolicyPreset, train_bank_size: int | None) -> dict[str, Any]:
     """GetUpVectorEnv keywords for the training start states: the task's banks, with the
-    near-standing share the preset asks for."""
-    if not p.standing_start_share:
+    near-standing and deep-crouch shares the preset asks for."""
+    if not (p.standing_start_share or p.crouch_start_share):
         return {"train_bank_size": train_bank_size}
-    from getup_bench.tasks.banks import with_standing_share
+    from getup_bench.tasks.banks import CROUCH_BANK_SIZE, crouch_bank, with_crouch_share, with_standing_share
     from getup_bench.tasks.envs import task_banks, task_robots
 
     robots = task_robots(spec, "train")
     banks = task_banks(spec, robots, "train", train_size=train_bank_size)
-    return {"robots": robots, "banks": [with_standing_share(r, b, p.standing_start_share) for r, b in zip(robots, banks, strict=True)]}
+    if p.standing_start_share:
+        banks = [with_standing_share(r, b, p.standing_start_share) for r, b in zip(robots, banks, strict=True)]
+    if p.crouch_start_share:
+        banks = [
+            with_crouch_share(r, b, p.crouch_start_share, crouch_bank(r, CROUCH_BANK_SIZE, seed=0))
+            for r, b in zip(robots, banks, strict=True)
+        ]
+    return {"robots": robots, "banks": banks}
 
 
 # --- agents ----------------------------------------------------------------------------------

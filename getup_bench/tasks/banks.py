@@ -366,6 +366,92 @@ def with_standing_share(robot: Robot, bank: Bank, share: float) -> Bank:
                 bank.qpos[order], bank.ctrl[order])  # fmt: skip
 
 
+#: Deep-crouch starts (``crouch_bank``): crouch depth c ~ U[0.3, 1.3] rad (hip -c - l, knee +2c,
+#: ankle -c) with an extra hip flexion l ~ U[-0.3, 0.6] rad leaning the trunk forward, arm pitch
+#: targets at the hold pose + U[-0.5, 0.5] rad; upright just above the floor, then settled 2 s
+#: holding those targets. Kept are the states that settle with the head above CROUCH_MIN_HEIGHT of
+#: its standing height and the trunk within CROUCH_MAX_TILT_DEG of upright: crouches, squats and
+#: sitting with the feet drawn in (most of the rest fall over backwards).
+DEEP_CROUCH_RAD = (0.3, 1.6)
+CROUCH_MIN_HEIGHT = 0.35
+CROUCH_MAX_TILT_DEG = 60.0
+CROUCH_LEAN_RAD = (-0.3, 1.2)
+CROUCH_ARM_RAD = 0.5
+CROUCH_GENERATOR = "crouch-v1"
+CROUCH_BANK_SIZE = 512  # per robot, for training starts
+
+
+def _lowest_points(robot: Robot, qpos: np.ndarray) -> np.ndarray:
+    """Height of the lowest collision-geom AABB corner of each pose in ``qpos`` (n, nq)."""
+    m, d = robot.model, mujoco.MjData(robot.model)
+    geoms = [g for g in range(m.ngeom) if g != robot.floor_geom and m.geom_contype[g] | m.geom_conaffinity[g]]
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    low = np.empty(len(qpos))
+    for i, q in enumerate(qpos):  # offline, once per crouch bank
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        low[i] = min(
+            float((d.geom_xpos[g, 2] + d.geom_xmat[g].reshape(3, 3)[2] @ (signs * m.geom_aabb[g, 3:] + m.geom_aabb[g, :3]).T).min())
+            for g in geoms
+        )  # fmt: skip
+    return low
+
+
+def crouch_bank(robot: Robot, size: int, seed: int, threads: int | None = None) -> Bank:
+    """``size`` settled deep crouches of ``robot`` (see :data:`DEEP_CROUCH_RAD`), deterministic in
+    robot, seed and size: a training-side start distribution from which rising is a short motion,
+    so a learner meets the last part of a get-up from the start of training."""
+    threads = threads or int(os.environ.get("GETUP_BENCH_THREADS", 0)) or os.cpu_count() or 1
+    rng = np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(robot.name.encode()), 1]))
+    m = robot.model
+    lo, hi = robot.pitch_ctrlrange[:, 0], robot.pitch_ctrlrange[:, 1]
+    hold = robot.hold_ctrl()
+    joint_q = m.jnt_qposadr[m.actuator_trnid[robot.pitch_actuators, 0]]  # (2, 5)
+    kept_q, kept_c, have = [], [], 0
+    while have < size:
+        n = max(64, min(512, 2 * size))
+        c = rng.uniform(*DEEP_CROUCH_RAD, size=n)
+        lean = rng.uniform(*CROUCH_LEAN_RAD, size=n)
+        arms = rng.uniform(-CROUCH_ARM_RAD, CROUCH_ARM_RAD, size=(n, 2))
+        offset = np.stack([arms[:, 0], arms[:, 1], -c - lean, 2 * c, -c], axis=1)  # [elbow, shoulder, hip, knee, ankle]
+        targets = np.clip(hold[robot.pitch_actuators[0]] + offset, lo, hi)
+        ctrl = np.tile(hold, (n, 1))
+        qpos = np.tile(robot.nominal_qpos, (n, 1))
+        for side in range(2):
+            ctrl[:, robot.pitch_actuators[side]] = targets
+            qpos[:, joint_q[side]] = targets
+        qpos[:, 2] += STANDING_CLEARANCE - _lowest_points(robot, qpos)
+        data = mujoco.MjData(m)
+        mujoco.mj_resetData(m, data)
+        base = np.empty(mujoco.mj_stateSize(m, _FULL))
+        mujoco.mj_getState(m, data, base, _FULL)
+        state = np.tile(base, (n, 1))
+        state[:, 1 : 1 + m.nq] = qpos
+        final, block, stable = _settle(robot, state, ctrl, threads)
+        r = sem.Readings.parse(block)
+        upright = np.abs(sem.trunk_pitch(r.trunk_quat)) < np.deg2rad(CROUCH_MAX_TILT_DEG)
+        high = sem.head_height(r.head_z, r.feet_z) >= CROUCH_MIN_HEIGHT * robot.nominal_head_height
+        keep = np.flatnonzero(stable & upright & high)[: size - have]
+        kept_q.append(final[keep, 1 : 1 + robot.nq])
+        kept_c.append(ctrl[keep])
+        have += keep.size
+    return Bank(robot.name, robot.model_hash, "train", seed, CROUCH_GENERATOR, np.concatenate(kept_q), np.concatenate(kept_c))
+
+
+def with_crouch_share(robot: Robot, bank: Bank, share: float, crouches: Bank) -> Bank:
+    """``bank`` with the states of ``crouches`` (a :func:`crouch_bank`) repeated into it to make
+    ``share`` of the states: a training-side start distribution, recorded by the agent that asks
+    for it."""
+    if not 0.0 <= share < 1.0:
+        raise BankError(f"crouch share must be in [0, 1), got {share}")
+    if share == 0.0 or len(crouches) == 0:
+        return bank
+    want = int(round(share / (1.0 - share) * len(bank)))
+    order = np.resize(np.arange(len(crouches)), want)
+    return Bank(bank.robot, bank.model_hash, bank.split, bank.seed, f"{bank.generator}+crouch{share:g}",
+                np.concatenate([bank.qpos, crouches.qpos[order]]), np.concatenate([bank.ctrl, crouches.ctrl[order]]))  # fmt: skip
+
+
 POSTURES = ("prone", "supine", "side_or_other")
 POSTURE_PITCH = np.deg2rad(30.0)  # trunk pitch beyond which a state is prone (+) or supine (-)
 
