@@ -427,7 +427,8 @@ def test_a_lift_without_its_end_is_refused_before_training(tiny_presets, tmp_pat
 def test_crouch_starts_join_the_training_banks_and_their_share_is_checked(tiny_presets, tmp_path, monkeypatch):
     import dataclasses
 
-    from getup_bench.agents import sb3
+    from getup_bench.agents import rslrl, sb3
+    from getup_bench.agents.base import training_starts
     from getup_bench.tasks import banks
 
     crossq = get_agent("crossq")
@@ -436,11 +437,19 @@ def test_crouch_starts_join_the_training_banks_and_their_share_is_checked(tiny_p
         crossq.preset("tiny")
     monkeypatch.setattr(banks, "CROUCH_BANK_SIZE", 4)
     preset = dataclasses.replace(sb3.CrossQAgent.presets["tiny"], crouch_start_share=0.2)
-    starts = sb3._train_starts(SPEC, preset, 32)
-    (bank,) = starts["banks"]
+    (bank,) = training_starts(SPEC, 32, preset.standing_start_share, preset.crouch_start_share)["banks"]
     assert bank.generator.endswith("+crouch0.2") and len(bank) == 40  # 32 drops + 8 crouches
-    plain = sb3._train_starts(SPEC, sb3.CrossQAgent.presets["tiny"], 32)
-    assert plain == {"train_bank_size": 32}
+    assert training_starts(SPEC, 32) == {"train_bank_size": 32}
+    for name in ("ppo", "fastsac"):
+        agent = get_agent(name)
+        agent.set_overrides(["crouch_start_share=-0.1"], preset="tiny")
+        with pytest.raises(AgentError, match=r"crouch_start_share=-0.1: .* in \[0, 1\)"):
+            agent.train(SPEC, 96, 0, tmp_path / name, preset="tiny", progress=False)
+        assert not (tmp_path / name).exists()
+    monkeypatch.setitem(
+        rslrl.PPOAgent.presets, "tiny-crouch", dataclasses.replace(rslrl.PPOAgent.presets["tiny"], crouch_start_share=0.2)
+    )
+    get_agent("ppo").train(SPEC, 96, 0, tmp_path / "ppo", preset="tiny-crouch", progress=False, train_bank_size=32)
 
 
 def _with_selection(monkeypatch, every=60, episodes=3):

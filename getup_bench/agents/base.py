@@ -375,6 +375,38 @@ class LiftSchedule:
         group["outcomes"] = outcomes
 
 
+def check_start_shares(preset: Any, *names: str) -> None:
+    """Refuse a preset whose training-start shares (``names``) are outside [0, 1)."""
+    for name in names:
+        share = getattr(preset, name)
+        if not 0.0 <= share < 1.0:
+            raise AgentError(f"{name}={share}: a share of the training starts is in [0, 1), e.g. --set {name}=0.2")
+
+
+def training_starts(
+    spec: TaskSpec, train_bank_size: int | None, standing_share: float = 0.0, crouch_share: float = 0.0
+) -> dict[str, Any]:
+    """``make_core`` keywords for the training start states: the task's training banks, with the
+    near-standing share (:func:`~getup_bench.tasks.banks.with_standing_share`) and the deep-crouch
+    share (:func:`~getup_bench.tasks.banks.crouch_bank`, the same states for every seed) asked for.
+    Evaluation and the training-start check never see them."""
+    if not (standing_share or crouch_share):
+        return {"train_bank_size": train_bank_size}
+    from getup_bench.tasks import banks as B
+    from getup_bench.tasks.envs import task_banks, task_robots
+
+    robots = task_robots(spec, "train")
+    banks = task_banks(spec, robots, "train", train_size=train_bank_size)
+    if standing_share:
+        banks = [B.with_standing_share(r, b, standing_share) for r, b in zip(robots, banks, strict=True)]
+    if crouch_share:
+        banks = [
+            B.with_crouch_share(r, b, crouch_share, B.crouch_bank(r, B.CROUCH_BANK_SIZE, seed=0))
+            for r, b in zip(robots, banks, strict=True)
+        ]
+    return {"robots": robots, "banks": banks}
+
+
 class _KeepOpen(io.BytesIO):
     """A BytesIO that survives ``close()`` (libraries close the file objects they are handed)."""
 

@@ -34,9 +34,11 @@ from getup_bench.agents.base import (
     LiftSchedule,
     Policy,
     ProgressBar,
+    check_start_shares,
     export_torch_onnx,
     save_atomically,
     time_limit,
+    training_starts,
     trusted,
 )
 from getup_bench.tasks.envs import make_core
@@ -76,9 +78,12 @@ class FastSACPreset:
     # weight while the trunk is within 60 degrees of upright, falling to 0 at lift_end transitions
     lift_share: float = 0.0
     lift_end: int = 0
+    # share of training starts drawn from settled deep crouches (agents.base.training_starts)
+    crouch_start_share: float = 0.0
 
     def check(self) -> None:
         LiftSchedule(self.lift_share, self.lift_end)
+        check_start_shares(self, "crouch_start_share")
         if self.critic not in ("sac", "crossq"):
             raise AgentError(f"fastsac critic must be 'sac' or 'crossq', got {self.critic!r}")
         if self.buffer_steps < 2 or self.batch_size < 2:
@@ -337,7 +342,7 @@ class FastSACAgent(Agent):
         n = num_envs or p.num_envs
         torch.manual_seed(seed)
         _, core = make_core(spec, n, backend=backend, device=None if backend == "mujoco" else device,
-                            seed=seed, train_bank_size=train_bank_size)  # fmt: skip
+                            seed=seed, **training_starts(spec, train_bank_size, crouch_share=p.crouch_start_share))  # fmt: skip
         on_device = core.xp.__name__.endswith("torch")
         dev = torch.device(core.backend.device if on_device else "cpu")
         tensor = lambda x: (x if isinstance(x, torch.Tensor) else torch.from_numpy(np.asarray(x))).to(dev, torch.float32)  # noqa: E731

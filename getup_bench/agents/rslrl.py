@@ -37,9 +37,11 @@ from getup_bench.agents.base import (
     LiftSchedule,
     Policy,
     ProgressBar,
+    check_start_shares,
     export_torch_onnx,
     save_atomically,
     time_limit,
+    training_starts,
     trusted,
 )
 from getup_bench.tasks.core import GetUpCore
@@ -158,6 +160,8 @@ class PPOPreset:
     # weight while the trunk is within 60 degrees of upright, falling to 0 at lift_end transitions
     lift_share: float = 0.0
     lift_end: int = 0
+    # share of training starts drawn from settled deep crouches (agents.base.training_starts)
+    crouch_start_share: float = 0.0
     action_convention: str = field(default="2*pi*clip(raw,-1,1)", compare=False)
 
     def actor_cfg(self) -> dict[str, Any]:
@@ -340,6 +344,7 @@ class PPOAgent(Agent):
         started = time.monotonic()
         p = self.preset(preset)
         lift = LiftSchedule(p.lift_share, p.lift_end)
+        check_start_shares(p, "crouch_start_share")
         backend, device = self.backend_and_device(p, backend, device)
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
@@ -353,7 +358,7 @@ class PPOAgent(Agent):
             backend=backend,
             device=None if backend == "mujoco" else device,
             seed=seed,
-            train_bank_size=train_bank_size,
+            **training_starts(spec, train_bank_size, crouch_share=p.crouch_start_share),
         )
         env = RslRlVecEnv(core, spec.id, reward_scale=p.reward_scale, lift=lift)
         # rsl-rl prints a block per iteration: it goes to rsl_rl.log, the progress bar to stderr

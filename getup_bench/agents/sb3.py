@@ -43,8 +43,10 @@ from getup_bench.agents.base import (
     LiftSchedule,
     Policy,
     ProgressBar,
+    check_start_shares,
     export_torch_onnx,
     save_atomically,
+    training_starts,
     trusted,
 )
 from getup_bench.agents.colored_noise import ColoredNoiseCallback
@@ -154,9 +156,7 @@ class OffPolicyPreset:
 
     def __post_init__(self) -> None:
         self.lift()  # refuses a lift without its end
-        for name in ("standing_start_share", "crouch_start_share"):
-            if not 0.0 <= getattr(self, name) < 1.0:
-                raise AgentError(f"{name}={getattr(self, name)}: a share of the training starts is in [0, 1), e.g. --set {name}=0.2")
+        check_start_shares(self, "standing_start_share", "crouch_start_share")
         if self.select_every < 0 or self.select_episodes < 1:
             raise AgentError(
                 f"select_every={self.select_every}, select_episodes={self.select_episodes}: the "
@@ -432,26 +432,6 @@ def _selection_key(check: dict[str, Any]) -> tuple[int, float]:
     return check["stood"], check["mean_return"]
 
 
-def _train_starts(spec: TaskSpec, p: OffPolicyPreset, train_bank_size: int | None) -> dict[str, Any]:
-    """GetUpVectorEnv keywords for the training start states: the task's banks, with the
-    near-standing and deep-crouch shares the preset asks for."""
-    if not (p.standing_start_share or p.crouch_start_share):
-        return {"train_bank_size": train_bank_size}
-    from getup_bench.tasks.banks import CROUCH_BANK_SIZE, crouch_bank, with_crouch_share, with_standing_share
-    from getup_bench.tasks.envs import task_banks, task_robots
-
-    robots = task_robots(spec, "train")
-    banks = task_banks(spec, robots, "train", train_size=train_bank_size)
-    if p.standing_start_share:
-        banks = [with_standing_share(r, b, p.standing_start_share) for r, b in zip(robots, banks, strict=True)]
-    if p.crouch_start_share:
-        banks = [
-            with_crouch_share(r, b, p.crouch_start_share, crouch_bank(r, CROUCH_BANK_SIZE, seed=0))
-            for r, b in zip(robots, banks, strict=True)
-        ]
-    return {"robots": robots, "banks": banks}
-
-
 # --- agents ----------------------------------------------------------------------------------
 class SB3Agent(Agent):
     """Common training loop of the SB3 off-policy agents (CPU physics; networks on ``device``)."""
@@ -480,7 +460,7 @@ class SB3Agent(Agent):
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         n = num_envs or p.num_envs
-        env = GetUpVectorEnv(spec, num_envs=n, seed=seed, **_train_starts(spec, p, train_bank_size))
+        env = GetUpVectorEnv(spec, num_envs=n, seed=seed, **training_starts(spec, train_bank_size, p.standing_start_share, p.crouch_start_share))
         venv = VecMonitor(SB3VecEnv(env))
         torch_device = device or "cpu"
         ckpt = out / CHECKPOINT
