@@ -149,3 +149,17 @@ def test_crouch_starts_are_settled_upright_crouches_mixed_in_at_their_share():
     assert B.with_crouch_share(robot, bank, 0.0, crouches) is bank
     with pytest.raises(B.BankError, match=r"crouch share must be in \[0, 1\)"):
         B.with_crouch_share(robot, bank, 1.0, crouches)
+
+
+def test_a_robot_whose_crouches_all_fall_gets_a_clear_error(monkeypatch):
+    robot = robot_lib.builtin("bez1")
+    settle = B._settle
+
+    def all_fall(robot, state, ctrl, threads):
+        final, block, stable = settle(robot, state[:1], ctrl[:1], threads)
+        n = len(state)
+        return np.repeat(final, n, axis=0), np.repeat(block, n, axis=0), np.zeros(n, dtype=bool)
+
+    monkeypatch.setattr(B, "_settle", all_fall)
+    with pytest.raises(B.BankError, match=r"bez1: only 0 of 640 deep-crouch candidates .* crouch_start_share=0"):
+        B.crouch_bank(robot, 4, seed=0, threads=1)

@@ -407,9 +407,16 @@ def crouch_bank(robot: Robot, size: int, seed: int, threads: int | None = None) 
     lo, hi = robot.pitch_ctrlrange[:, 0], robot.pitch_ctrlrange[:, 1]
     hold = robot.hold_ctrl()
     joint_q = m.jnt_qposadr[m.actuator_trnid[robot.pitch_actuators, 0]]  # (2, 5)
-    kept_q, kept_c, have = [], [], 0
+    kept_q, kept_c, have, tried = [], [], 0, 0
     while have < size:
         n = max(64, min(512, 2 * size))
+        if tried >= 10 * n:  # ten batches
+            raise BankError(
+                f"{robot.name}: only {have} of {tried} deep-crouch candidates settled upright with the head "
+                f"above {CROUCH_MIN_HEIGHT} of its standing height; train it without crouch starts "
+                "(--set crouch_start_share=0)"
+            )
+        tried += n
         c = rng.uniform(*DEEP_CROUCH_RAD, size=n)
         lean = rng.uniform(*CROUCH_LEAN_RAD, size=n)
         arms = rng.uniform(-CROUCH_ARM_RAD, CROUCH_ARM_RAD, size=(n, 2))
