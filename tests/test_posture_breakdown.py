@@ -46,3 +46,15 @@ def test_a_bad_policy_fails_before_any_evaluation(tool, tmp_path, capsys):
     assert not out.exists()
     assert tool.main(["--task", "GetUp-Nobody-v2", "a=zoo:4a4dcc81:s0"]) == 2
     assert "unknown task id 'GetUp-Nobody-v2'" in capsys.readouterr().err
+
+
+def test_crouch_starts_tell_a_policy_that_rises_from_one_that_does_not(tool, tmp_path, capsys):
+    zero = ZeroPolicy().export_onnx(tmp_path / "zero.onnx")
+    riser = Path(__file__).resolve().parents[1] / "docs/data/runs/GetUp-Sigmaban-v2/crossq-cpu+62d9762b/seed-1/policy.onnx"
+    out = tmp_path / "counts.json"
+    argv = ["--task", "GetUp-Sigmaban-v2", "--crouches", "6", "--out", str(out), f"zero={zero}", f"riser={riser}"]
+    assert tool.main(argv) == 0
+    data = json.loads(out.read_text())
+    assert data["starts"] == "crouch_bank(seed=0, size=6)"
+    assert data["rows"]["riser"]["sigmaban"]["successes"] == data["rows"]["riser"]["sigmaban"]["episodes"] == 6
+    assert data["rows"]["zero"]["sigmaban"]["successes"] < 6

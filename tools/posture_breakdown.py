@@ -4,9 +4,12 @@ Each LABEL=POLICY is a zoo reference (``zoo:<entry>[:s<seed>]``), an exported ``
 an SB3 training checkpoint (``seed-K/checkpoint.zip``, of ``--agent``). Every evaluation state is
 classed by its trunk pitch (prone > 30°, supine < -30°, else side or other) and every episode by
 how it ends (stood; half up: head 0.4-0.8 H, sitting or kneeling; low: head below 0.4 H;
-terminated). Prints a markdown table; ``--out`` keeps the counts as JSON.
+terminated). Prints a markdown table; ``--out`` keeps the counts as JSON. ``--crouches N`` runs
+the policies from N deep-crouch training starts (``banks.crouch_bank``, seed 0) of each evaluation
+robot instead: can the policy rise from a crouch?
 
     .venv/bin/python tools/posture_breakdown.py --task GetUp-Sigmaban-v2 s2=zoo:e9fecebd:s2
+    .venv/bin/python tools/posture_breakdown.py --task GetUp-Sigmaban-v2 --crouches 200 s2=zoo:e9fecebd:s2
 """
 
 from __future__ import annotations
@@ -22,7 +25,8 @@ from getup_bench.agents.baselines import OnnxPolicy
 from getup_bench.eval.evaluate import OUTCOMES, evaluate_policy
 from getup_bench.leaderboard import zoo
 from getup_bench.leaderboard.store import LeaderboardError
-from getup_bench.tasks.banks import POSTURES
+from getup_bench.tasks.banks import POSTURES, crouch_bank
+from getup_bench.tasks.envs import task_robots
 from getup_bench.tasks.registry import UnknownTaskError, get_spec
 
 
@@ -52,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--task", required=True)
     ap.add_argument("--agent", default="crossq", choices=("crossq", "sac", "tqc"), help="of checkpoint.zip files")
     ap.add_argument("--out", help="write the counts here as JSON")
+    ap.add_argument("--crouches", type=int, default=0, metavar="N", help="start from N deep crouches instead")
     ap.add_argument("policies", nargs="+", metavar="LABEL=POLICY")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
@@ -61,10 +66,14 @@ def main(argv: list[str] | None = None) -> int:
     except (AgentError, LeaderboardError, UnknownTaskError) as exc:
         print(f"posture_breakdown: {exc}", file=sys.stderr)
         return 2
-    rows = {label: evaluate_policy(policy, spec, by_posture=True) for label, policy in policies.items()}
+    banks = None
+    if args.crouches:
+        banks = [crouch_bank(robot, args.crouches, seed=0) for robot in task_robots(spec, "eval")]
+    rows = {label: evaluate_policy(policy, spec, by_posture=True, banks=banks) for label, policy in policies.items()}
     print("\n".join(table(rows)))
     if args.out:
-        atomic_write_json(args.out, {"task": args.task, "spec_hash": spec.hash, "rows": rows})
+        starts = f"crouch_bank(seed=0, size={args.crouches})" if args.crouches else "evaluation banks"
+        atomic_write_json(args.out, {"task": args.task, "spec_hash": spec.hash, "starts": starts, "rows": rows})
     return 0
 
 

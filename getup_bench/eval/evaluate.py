@@ -81,11 +81,13 @@ def evaluate_policy(
     device: str | None = None,
     assets: str | None = None,
     by_posture: bool = False,
+    banks: list | None = None,
 ) -> dict[str, dict]:
     """Deterministic evaluation on the evaluation bank of each eval robot (100 states each in v0).
 
     Returns ``{robot: {success_rate, successes, episodes, time_to_stand_mean_s, bank_hash}}``;
     ``by_posture`` adds ``breakdown``: episodes per start posture and outcome (:func:`breakdown`).
+    ``banks`` (one per chosen robot) replaces the evaluation banks, for diagnostics only.
     """
     spec = resolve_spec(task, assets)
     all_robots = task_robots(spec, "eval")
@@ -94,7 +96,7 @@ def evaluate_policy(
         unknown = sorted(set(robots) - {r.base_name for r in all_robots})
         raise ValueError(f"robots {unknown} are not evaluation robots of {spec.id}: {spec.eval_robots}")
     results: dict[str, dict] = {}
-    for robot, bank in zip(chosen, task_banks(spec, chosen, "eval"), strict=True):
+    for robot, bank in zip(chosen, banks or task_banks(spec, chosen, "eval"), strict=True):
         n = len(bank) if episodes is None else min(episodes, len(bank))
         _, core = make_core(
             spec, n, split="eval", backend=backend, device=device, robots=[robot], banks=[bank], seed=0
