@@ -407,6 +407,8 @@ def crouch_bank(robot: Robot, size: int, seed: int, threads: int | None = None) 
     lo, hi = robot.pitch_ctrlrange[:, 0], robot.pitch_ctrlrange[:, 1]
     hold = robot.hold_ctrl()
     joint_q = m.jnt_qposadr[m.actuator_trnid[robot.pitch_actuators, 0]]  # (2, 5)
+    reset_state = np.empty(mujoco.mj_stateSize(m, _FULL))
+    mujoco.mj_getState(m, mujoco.MjData(m), reset_state, _FULL)  # a fresh MjData is the reset state
     kept_q, kept_c, have, tried = [], [], 0, 0
     while have < size:
         n = max(64, min(512, 2 * size))
@@ -428,11 +430,7 @@ def crouch_bank(robot: Robot, size: int, seed: int, threads: int | None = None) 
             ctrl[:, robot.pitch_actuators[side]] = targets
             qpos[:, joint_q[side]] = targets
         qpos[:, 2] += STANDING_CLEARANCE - _lowest_points(robot, qpos)
-        data = mujoco.MjData(m)
-        mujoco.mj_resetData(m, data)
-        base = np.empty(mujoco.mj_stateSize(m, _FULL))
-        mujoco.mj_getState(m, data, base, _FULL)
-        state = np.tile(base, (n, 1))
+        state = np.tile(reset_state, (n, 1))
         state[:, 1 : 1 + m.nq] = qpos
         final, block, stable = _settle(robot, state, ctrl, threads)
         r = sem.Readings.parse(block)
