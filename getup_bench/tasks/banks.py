@@ -366,12 +366,12 @@ def with_standing_share(robot: Robot, bank: Bank, share: float) -> Bank:
                 bank.qpos[order], bank.ctrl[order])  # fmt: skip
 
 
-#: Deep-crouch starts (``crouch_bank``): crouch depth c ~ U[0.3, 1.3] rad (hip -c - l, knee +2c,
-#: ankle -c) with an extra hip flexion l ~ U[-0.3, 0.6] rad leaning the trunk forward, arm pitch
-#: targets at the hold pose + U[-0.5, 0.5] rad; upright just above the floor, then settled 2 s
+#: Deep-crouch starts (``crouch_bank``): crouch depth c ~ U[DEEP_CROUCH_RAD] (hip -c - l, knee +2c,
+#: ankle -c) with an extra hip flexion l ~ U[CROUCH_LEAN_RAD] leaning the trunk forward, arm pitch
+#: targets at the hold pose ± CROUCH_ARM_RAD; upright just above the floor, then settled 2 s
 #: holding those targets. Kept are the states that settle with the head above CROUCH_MIN_HEIGHT of
-#: its standing height and the trunk within CROUCH_MAX_TILT_DEG of upright: crouches, squats and
-#: sitting with the feet drawn in (most of the rest fall over backwards).
+#: its standing height and the trunk within CROUCH_MAX_TILT_DEG of upright: squats, crouches and
+#: low kneels (most of the rest fall over backwards).
 DEEP_CROUCH_RAD = (0.3, 1.6)
 CROUCH_MIN_HEIGHT = 0.35
 CROUCH_MAX_TILT_DEG = 60.0
@@ -409,9 +409,9 @@ def crouch_bank(robot: Robot, size: int, seed: int, threads: int | None = None) 
     joint_q = m.jnt_qposadr[m.actuator_trnid[robot.pitch_actuators, 0]]  # (2, 5)
     reset_state = np.empty(mujoco.mj_stateSize(m, _FULL))
     mujoco.mj_getState(m, mujoco.MjData(m), reset_state, _FULL)  # a fresh MjData is the reset state
+    n = max(64, min(512, 2 * size))  # candidates per batch
     kept_q, kept_c, have, tried = [], [], 0, 0
     while have < size:
-        n = max(64, min(512, 2 * size))
         if tried >= 10 * n:  # ten batches
             raise BankError(
                 f"{robot.name}: only {have} of {tried} deep-crouch candidates settled upright with the head "
