@@ -149,6 +149,8 @@ def test_crouch_starts_are_settled_upright_crouches_mixed_in_at_their_share():
     assert B.with_crouch_share(robot, bank, 0.0, crouches) is bank
     with pytest.raises(B.BankError, match=r"crouch share must be in \[0, 1\)"):
         B.with_crouch_share(robot, bank, 1.0, crouches)
+    with pytest.raises(B.BankError, match="a crouch bank needs size >= 1, got 0"):
+        B.crouch_bank(robot, 0, seed=0)
 
 
 def test_a_robot_whose_crouches_all_fall_gets_a_clear_error(monkeypatch):

@@ -58,3 +58,6 @@ def test_crouch_starts_tell_a_policy_that_rises_from_one_that_does_not(tool, tmp
     assert data["starts"] == "crouch_bank(seed=0, size=6)"
     assert data["rows"]["riser"]["sigmaban"]["successes"] == data["rows"]["riser"]["sigmaban"]["episodes"] == 6
     assert data["rows"]["zero"]["sigmaban"]["successes"] < 6
+    with pytest.raises(SystemExit):
+        tool.main(["--task", "GetUp-Sigmaban-v2", "--crouches", "-3", f"zero={zero}"])
+    assert "--crouches -3: give a number of crouch states >= 1" in capsys.readouterr().err

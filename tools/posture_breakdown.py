@@ -59,6 +59,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--crouches", type=int, default=0, metavar="N", help="start from N deep crouches instead")
     ap.add_argument("policies", nargs="+", metavar="LABEL=POLICY")
     args = ap.parse_args(argv)
+    if args.crouches < 0:
+        ap.error(f"--crouches {args.crouches}: give a number of crouch states >= 1, or 0 for the evaluation banks")
     torch.set_num_threads(1)
     try:  # every policy is loaded before the first evaluation, so a bad one fails at once
         spec = get_spec(args.task)

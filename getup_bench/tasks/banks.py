@@ -401,6 +401,8 @@ def crouch_bank(robot: Robot, size: int, seed: int, threads: int | None = None) 
     """``size`` settled deep crouches of ``robot`` (see :data:`DEEP_CROUCH_RAD`), deterministic in
     robot, seed and size: a training-side start distribution from which rising is a short motion,
     so a learner meets the last part of a get-up from the start of training."""
+    if size < 1:
+        raise BankError(f"a crouch bank needs size >= 1, got {size}")
     threads = threads or int(os.environ.get("GETUP_BENCH_THREADS", 0)) or os.cpu_count() or 1
     rng = np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(robot.name.encode()), 1]))
     m = robot.model
