@@ -153,6 +153,23 @@ def test_crouch_starts_are_settled_upright_crouches_mixed_in_at_their_share():
         B.crouch_bank(robot, 0, seed=0)
 
 
+def test_training_crouches_are_built_once_into_the_cache_and_checked_when_loaded(monkeypatch):
+    robot = robot_lib.builtin("sigmaban")
+    monkeypatch.setattr(B, "CROUCH_BANK_SIZE", 6)
+    path = B.bank_path(robot, "train", 0, 6, B.CROUCH_GENERATOR)
+    assert f"-crouch-v1-g{B.crouch_fingerprint()}-" in path.name and not path.exists()
+    built = B.training_crouches(robot)
+    assert path.is_file() and built.hash == B.crouch_bank(robot, 6, seed=0, threads=1).hash
+    monkeypatch.setattr(B, "crouch_bank", lambda *a, **k: pytest.fail("rebuilt a cached crouch bank"))
+    assert B.training_crouches(robot).hash == built.hash
+    data = dict(np.load(path))
+    data["qpos"] = data["qpos"] + 1e-3
+    with path.open("wb") as f:
+        np.savez(f, **data)
+    with pytest.raises(B.BankError, match=rf"{path.name}.*delete it: training with crouch starts builds it again"):
+        B.training_crouches(robot)
+
+
 def test_a_robot_whose_crouches_all_fall_gets_a_clear_error(monkeypatch):
     robot = robot_lib.builtin("bez1")
     settle = B._settle

@@ -25,7 +25,7 @@ from getup_bench.agents.baselines import OnnxPolicy
 from getup_bench.eval.evaluate import OUTCOMES, evaluate_policy
 from getup_bench.leaderboard import zoo
 from getup_bench.leaderboard.store import LeaderboardError
-from getup_bench.tasks.banks import POSTURES, crouch_bank
+from getup_bench.tasks.banks import CROUCH_GENERATOR, POSTURES, load_or_build
 from getup_bench.tasks.envs import task_robots
 from getup_bench.tasks.registry import UnknownTaskError, get_spec
 
@@ -70,7 +70,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     banks = None
     if args.crouches:
-        banks = [crouch_bank(robot, args.crouches, seed=0) for robot in task_robots(spec, "eval")]
+        robots = task_robots(spec, "eval")
+        banks = [load_or_build(robot, "train", 0, args.crouches, CROUCH_GENERATOR, progress=False) for robot in robots]
     rows = {label: evaluate_policy(policy, spec, by_posture=True, banks=banks) for label, policy in policies.items()}
     print("\n".join(table(rows)))
     if args.out:

@@ -388,7 +388,7 @@ def training_starts(
 ) -> dict[str, Any]:
     """``make_core`` keywords for the training start states: the task's training banks, with the
     near-standing share (:func:`~getup_bench.tasks.banks.with_standing_share`) and the deep-crouch
-    share (:func:`~getup_bench.tasks.banks.crouch_bank`, the same states for every seed) asked for.
+    share (:func:`~getup_bench.tasks.banks.training_crouches`, the same states for every seed) asked for.
     Evaluation and the training-start check never see them."""
     if not (standing_share or crouch_share):
         return {"train_bank_size": train_bank_size}
@@ -401,7 +401,7 @@ def training_starts(
         banks = [B.with_standing_share(r, b, standing_share) for r, b in zip(robots, banks, strict=True)]
     if crouch_share:
         banks = [
-            B.with_crouch_share(r, b, crouch_share, B.crouch_bank(r, B.CROUCH_BANK_SIZE, seed=0))
+            B.with_crouch_share(r, b, crouch_share, B.training_crouches(r))
             for r, b in zip(robots, banks, strict=True)
         ]
     return {"robots": robots, "banks": banks}

@@ -131,8 +131,8 @@ class OffPolicyPreset:
     checkpoint_every: int = 50_000  # transitions between checkpoints (model + replay buffer)
     # share of training starts drawn from the bank's near-standing states (0: the task's bank as is)
     standing_start_share: float = 0.0
-    # share of training starts drawn from settled deep crouches (banks.crouch_bank, 512 per
-    # robot, the same for every seed; 0: none)
+    # share of training starts drawn from settled deep crouches (banks.training_crouches, 512 per
+    # robot, the same for every seed, cached; 0: none)
     crouch_start_share: float = 0.0
     # exploration noise with power spectrum 1/f**beta along each episode (0: SB3's white noise,
     # 1: pink; agents/colored_noise.py)

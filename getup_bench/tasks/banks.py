@@ -277,9 +277,8 @@ def _robot_key(robot: Robot) -> str:
 
 
 def bank_path(robot: Robot, split: str, seed: int, size: int, generator: str = EVAL_GENERATOR):
-    name = (
-        f"{robot.name}-{_robot_key(robot)}-{generator}-g{generator_fingerprint()}-{split}-s{seed}-n{size}.npz"
-    )
+    fingerprint = crouch_fingerprint() if generator == CROUCH_GENERATOR else generator_fingerprint()
+    name = f"{robot.name}-{_robot_key(robot)}-{generator}-g{fingerprint}-{split}-s{seed}-n{size}.npz"
     return cache_dir("banks") / name
 
 
@@ -303,7 +302,9 @@ def pinned_hash(robot: Robot, split: str, seed: int, size: int, generator: str =
     return None if entry is None else str(entry["hash"])
 
 
-def rebuild_hint(robot: Robot, split: str) -> str:
+def rebuild_hint(robot: Robot, split: str, generator: str = EVAL_GENERATOR) -> str:
+    if generator == CROUCH_GENERATOR:
+        return "delete it: training with crouch starts builds it again"
     return f"delete it and rebuild with `getup-bench banks build --robot {robot.name} --split {split}`"
 
 
@@ -321,11 +322,15 @@ def load_or_build(
         return Bank.from_file(path).check(path, str(entry["hash"]), fix)
     path = bank_path(robot, split, seed, size, generator)
     if path.exists():
-        bank = Bank.from_file(path).check(path, None, rebuild_hint(robot, split))
+        hint = rebuild_hint(robot, split, generator)
+        bank = Bank.from_file(path).check(path, None, hint)
         if bank.model_hash != robot.model_hash or len(bank) != size:
-            raise BankError(f"{path}: bank is for another model or size than its name says; {rebuild_hint(robot, split)}")
+            raise BankError(f"{path}: bank is for another model or size than its name says; {hint}")
         return bank
-    bank = generate_bank(robot, size, seed, split, generator, progress=progress)
+    if generator == CROUCH_GENERATOR:
+        bank = crouch_bank(robot, size, seed)
+    else:
+        bank = generate_bank(robot, size, seed, split, generator, progress=progress)
     atomic_write_bytes(path, bank.to_bytes())
     return bank
 
@@ -443,6 +448,26 @@ def crouch_bank(robot: Robot, size: int, seed: int, threads: int | None = None) 
         kept_c.append(ctrl[keep])
         have += keep.size
     return Bank(robot.name, robot.model_hash, "train", seed, CROUCH_GENERATOR, np.concatenate(kept_q), np.concatenate(kept_c))
+
+
+@functools.cache
+def crouch_fingerprint() -> str:
+    """Hash of the deep-crouch generator's code, its constants and the MuJoCo version: the cache
+    key of :func:`crouch_bank`'s banks, as :func:`generator_fingerprint` is of the fallen banks."""
+    code = (_lowest_points, _settle, crouch_bank, sem.head_height, sem.trunk_pitch)
+    parts = [inspect.getsource(f) for f in code]
+    parts += [
+        repr((DEEP_CROUCH_RAD, CROUCH_LEAN_RAD, CROUCH_ARM_RAD, CROUCH_MIN_HEIGHT, CROUCH_MAX_TILT_DEG)),
+        repr((STANDING_CLEARANCE, SETTLE_STEPS, _CHUNK_STEPS)),
+        mujoco.__version__,
+    ]
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:8]
+
+
+def training_crouches(robot: Robot) -> Bank:
+    """The robot's deep-crouch training starts (:data:`CROUCH_BANK_SIZE` states, seed 0, the same
+    for every training seed), built once into the user cache."""
+    return load_or_build(robot, "train", 0, CROUCH_BANK_SIZE, CROUCH_GENERATOR, progress=False)
 
 
 def with_crouch_share(robot: Robot, bank: Bank, share: float, crouches: Bank) -> Bank:
