@@ -153,7 +153,8 @@ def test_crouch_starts_are_settled_upright_crouches_mixed_in_at_their_share():
         B.crouch_bank(robot, 0, seed=0)
 
 
-def test_training_crouches_are_built_once_into_the_cache_and_checked_when_loaded(monkeypatch):
+def test_training_crouches_are_built_once_into_the_cache_and_checked_when_loaded(monkeypatch, tmp_path):
+    monkeypatch.setenv("GETUP_BENCH_CACHE", str(tmp_path))  # the file is tampered with below
     robot = robot_lib.builtin("sigmaban")
     monkeypatch.setattr(B, "CROUCH_BANK_SIZE", 6)
     path = B.bank_path(robot, "train", 0, 6, B.CROUCH_GENERATOR)

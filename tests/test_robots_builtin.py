@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import hashlib
 import re
 
 import mujoco
@@ -35,10 +36,16 @@ MODEL_HASHES = {
     "wolfgang": "7d7e045ba4288d92",
     "nugus": "bea0971f56a2dfce",
 }
-# The first morphologies of GetUp-Procedural-* (sample_morphology from default_rng(0)).
-# These changed once with no change to the builder and the same MuJoCo version (the built-in
-# hashes above held): a mismatch may come from the installed MuJoCo build, not only the builder.
-PROCEDURAL_HASHES = ("daf16d245843f7a2", "13ba3ab96ddae113", "0a119aa49bd3e3af", "62ff2aa9c9e5b6d6")
+# The first morphologies of GetUp-Procedural-* (sample_morphology from default_rng(0)), hashed
+# with every number of their MJCF rounded to 4 significant digits: the raw model hashes of these
+# MjSpec-built models changed between machines with the same MuJoCo version and builder (the
+# built-in hashes above held), which last-digit differences in the compiled numbers explain.
+PROCEDURAL_HASHES = ("25e985bc479f4512", "9724768eb4f34b1d", "0da1b3724f13043c", "435100a3bf7bdfa8")
+
+
+def _rounded_xml_hash(xml: str) -> str:
+    rounded = re.sub(r"-?\d+\.\d+(?:e[-+]?\d+)?", lambda m: f"{float(m.group()):.4g}", xml)
+    return hashlib.sha256(rounded.encode()).hexdigest()[:16]
 
 
 def _id(m: mujoco.MjModel, kind, name: str) -> int:
@@ -135,9 +142,10 @@ def test_builtin_names_and_cache() -> None:
 def test_model_hashes_are_pinned() -> None:
     assert {name: load(name).model_hash for name in MODELS} == MODEL_HASHES
     rng = np.random.default_rng(0)
-    assert (
-        tuple(build_robot(sample_morphology(rng)).model_hash for _ in PROCEDURAL_HASHES) == PROCEDURAL_HASHES
-    )
+    robots = [build_robot(sample_morphology(rng)) for _ in PROCEDURAL_HASHES]
+    assert tuple(_rounded_xml_hash(r.xml) for r in robots) == PROCEDURAL_HASHES
+    again = build_robot(sample_morphology(np.random.default_rng(0)))
+    assert again.model_hash == robots[0].model_hash  # deterministic on one machine
 
 
 def test_revisions() -> None:
