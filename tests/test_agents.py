@@ -435,10 +435,15 @@ def test_crouch_starts_join_the_training_banks_and_their_share_is_checked(tiny_p
     crossq.set_overrides(["crouch_start_share=1.0"], preset="tiny")
     with pytest.raises(AgentError, match=r"crouch_start_share=1.0: .* in \[0, 1\)"):
         crossq.preset("tiny")
-    monkeypatch.setattr(banks, "CROUCH_BANK_SIZE", 4)
+    crossq.set_overrides(["crouch_start_share=0.5", "sit_start_share=0.5"], preset="tiny")
+    with pytest.raises(AgentError, match="crouch_start_share=0.5, sit_start_share=0.5: .* less than 1"):
+        crossq.preset("tiny")
+    monkeypatch.setattr(banks, "POSED_BANK_SIZE", 4)
     preset = dataclasses.replace(sb3.CrossQAgent.presets["tiny"], crouch_start_share=0.2)
     (bank,) = training_starts(SPEC, 32, preset.standing_start_share, preset.crouch_start_share)["banks"]
     assert bank.generator.endswith("+crouch0.2") and len(bank) == 40  # 32 drops + 8 crouches
+    (bank,) = training_starts(SPEC, 32, crouch_share=0.2, sit_share=0.2)["banks"]
+    assert bank.generator.endswith("+crouch0.2+sit0.2") and len(bank) == 32 + 2 * 11  # 0.2 / 0.6 * 32 each
     assert training_starts(SPEC, 32) == {"train_bank_size": 32}
     for name in ("ppo", "fastsac"):
         agent = get_agent(name)

@@ -141,34 +141,60 @@ def test_crouch_starts_are_settled_upright_crouches_mixed_in_at_their_share():
     assert (height >= B.CROUCH_MIN_HEIGHT * robot.nominal_head_height).all()
     assert (height < 1.0 * robot.nominal_head_height).all()  # crouched, not standing tall
     bank = B.load_or_build(robot, "train", b.train_seed, b.train_size, b.train_generator)
-    mixed = B.with_crouch_share(robot, bank, 0.2, crouches)
+    mixed = B.with_start_shares(robot, bank, [(0.2, crouches)])
     assert mixed.generator == f"{bank.generator}+crouch0.2"
     assert abs((len(mixed) - len(bank)) / len(mixed) - 0.2) < 0.01
     assert np.array_equal(mixed.qpos[: len(bank)], bank.qpos)  # every fallen start kept once
     assert np.array_equal(mixed.qpos[len(bank) : len(bank) + 12], crouches.qpos)
-    assert B.with_crouch_share(robot, bank, 0.0, crouches) is bank
-    with pytest.raises(B.BankError, match=r"crouch share must be in \[0, 1\)"):
-        B.with_crouch_share(robot, bank, 1.0, crouches)
-    with pytest.raises(B.BankError, match="a crouch bank needs size >= 1, got 0"):
+    assert B.with_start_shares(robot, bank, [(0.0, crouches)]) is bank
+    with pytest.raises(B.BankError, match=r"deep-crouch share must be in \[0, 1\)"):
+        B.with_start_shares(robot, bank, [(1.0, crouches)])
+    with pytest.raises(B.BankError, match="a deep-crouch bank needs size >= 1, got 0"):
         B.crouch_bank(robot, 0, seed=0)
+
+
+def test_sitting_starts_are_settled_seats_and_share_the_training_starts_with_crouches():
+    robot, b = robot_lib.builtin("wolfgang"), BankSpec()
+    sits = B.sit_bank(robot, 10, seed=0, threads=2)
+    assert len(sits) == 10 and sits.generator == B.SIT_GENERATOR
+    assert sits.hash == B.sit_bank(robot, 10, seed=0, threads=1).hash  # deterministic
+    pitch, height = B.start_poses(robot, sits)
+    lo, hi = np.deg2rad(B.SIT_PITCH_DEG)
+    assert ((lo < pitch) & (pitch < hi)).all()  # upright to leaning back, none face down
+    rel = height / robot.nominal_head_height
+    assert ((B.SIT_HEIGHT[0] <= rel) & (rel < B.SIT_HEIGHT[1])).all()  # seated, well below standing
+    crouches = B.crouch_bank(robot, 10, seed=0, threads=2)
+    assert B.start_poses(robot, crouches)[1].mean() > height.mean()  # a crouch is higher than a seat
+    bank = B.load_or_build(robot, "train", b.train_seed, b.train_size, b.train_generator)
+    mixed = B.with_start_shares(robot, bank, [(0.2, crouches), (0.1, sits)])
+    assert mixed.generator == f"{bank.generator}+crouch0.2+sit0.1"
+    extra = len(mixed) - len(bank)
+    assert abs(extra / len(mixed) - 0.3) < 0.01
+    assert np.array_equal(mixed.qpos[: len(bank)], bank.qpos)
+    n_crouch = int(round(0.2 / 0.7 * len(bank)))
+    assert np.array_equal(mixed.qpos[len(bank) : len(bank) + 10], crouches.qpos)
+    assert np.array_equal(mixed.qpos[len(bank) + n_crouch : len(bank) + n_crouch + 10], sits.qpos)
+    with pytest.raises(B.BankError, match="the posed start shares add up to 1; together they must stay below 1"):
+        B.with_start_shares(robot, bank, [(0.5, crouches), (0.5, sits)])
 
 
 def test_training_crouches_are_built_once_into_the_cache_and_checked_when_loaded(monkeypatch, tmp_path):
     monkeypatch.setenv("GETUP_BENCH_CACHE", str(tmp_path))  # the file is tampered with below
     robot = robot_lib.builtin("sigmaban")
-    monkeypatch.setattr(B, "CROUCH_BANK_SIZE", 6)
+    monkeypatch.setattr(B, "POSED_BANK_SIZE", 6)
     path = B.bank_path(robot, "train", 0, 6, B.CROUCH_GENERATOR)
-    assert f"-crouch-v1-g{B.crouch_fingerprint()}-" in path.name and not path.exists()
-    built = B.training_crouches(robot)
+    assert f"-crouch-v1-g{B.posed_fingerprint(B.CROUCH_GENERATOR)}-" in path.name and not path.exists()
+    assert B.posed_fingerprint(B.CROUCH_GENERATOR) != B.posed_fingerprint(B.SIT_GENERATOR)
+    built = B.training_posed(robot, B.CROUCH_GENERATOR)
     assert path.is_file() and built.hash == B.crouch_bank(robot, 6, seed=0, threads=1).hash
-    monkeypatch.setattr(B, "crouch_bank", lambda *a, **k: pytest.fail("rebuilt a cached crouch bank"))
-    assert B.training_crouches(robot).hash == built.hash
+    monkeypatch.setattr(B, "posed_bank", lambda *a, **k: pytest.fail("rebuilt a cached crouch bank"))
+    assert B.training_posed(robot, B.CROUCH_GENERATOR).hash == built.hash
     data = dict(np.load(path))
     data["qpos"] = data["qpos"] + 1e-3
     with path.open("wb") as f:
         np.savez(f, **data)
-    with pytest.raises(B.BankError, match=rf"{path.name}.*delete it: training with crouch starts builds it again"):
-        B.training_crouches(robot)
+    with pytest.raises(B.BankError, match=rf"{path.name}.*delete it: training with deep-crouch starts builds it again"):
+        B.training_posed(robot, B.CROUCH_GENERATOR)
 
 
 def test_a_robot_whose_crouches_all_fall_gets_a_clear_error(monkeypatch):

@@ -376,21 +376,30 @@ class LiftSchedule:
 
 
 def check_start_shares(preset: Any, *names: str) -> None:
-    """Refuse a preset whose training-start shares (``names``) are outside [0, 1)."""
+    """Refuse a preset whose training-start shares (``names``) are outside [0, 1), or whose posed
+    shares (crouch, sit) add up to 1 or more."""
     for name in names:
         share = getattr(preset, name)
         if not 0.0 <= share < 1.0:
             raise AgentError(f"{name}={share}: a share of the training starts is in [0, 1), e.g. --set {name}=0.2")
+    posed = [name for name in names if name in ("crouch_start_share", "sit_start_share")]
+    if sum(getattr(preset, name) for name in posed) >= 1.0:
+        shown = ", ".join(f"{name}={getattr(preset, name)}" for name in posed)
+        raise AgentError(f"{shown}: these shares of the training starts must add up to less than 1")
 
 
 def training_starts(
-    spec: TaskSpec, train_bank_size: int | None, standing_share: float = 0.0, crouch_share: float = 0.0
+    spec: TaskSpec,
+    train_bank_size: int | None,
+    standing_share: float = 0.0,
+    crouch_share: float = 0.0,
+    sit_share: float = 0.0,
 ) -> dict[str, Any]:
     """``make_core`` keywords for the training start states: the task's training banks, with the
-    near-standing share (:func:`~getup_bench.tasks.banks.with_standing_share`) and the deep-crouch
-    share (:func:`~getup_bench.tasks.banks.training_crouches`, the same states for every seed) asked for.
-    Evaluation and the training-start check never see them."""
-    if not (standing_share or crouch_share):
+    near-standing share (:func:`~getup_bench.tasks.banks.with_standing_share`) and the shares of
+    deep crouches and sitting poses (:func:`~getup_bench.tasks.banks.training_posed`, the same
+    states for every seed) asked for. Evaluation and the training-start check never see them."""
+    if not (standing_share or crouch_share or sit_share):
         return {"train_bank_size": train_bank_size}
     from getup_bench.tasks import banks as B
     from getup_bench.tasks.envs import task_banks, task_robots
@@ -399,9 +408,10 @@ def training_starts(
     banks = task_banks(spec, robots, "train", train_size=train_bank_size)
     if standing_share:
         banks = [B.with_standing_share(r, b, standing_share) for r, b in zip(robots, banks, strict=True)]
-    if crouch_share:
+    posed = [(share, generator) for share, generator in ((crouch_share, B.CROUCH_GENERATOR), (sit_share, B.SIT_GENERATOR)) if share]
+    if posed:
         banks = [
-            B.with_crouch_share(r, b, crouch_share, B.training_crouches(r))
+            B.with_start_shares(r, b, [(share, B.training_posed(r, generator)) for share, generator in posed])
             for r, b in zip(robots, banks, strict=True)
         ]
     return {"robots": robots, "banks": banks}

@@ -131,9 +131,11 @@ class OffPolicyPreset:
     checkpoint_every: int = 50_000  # transitions between checkpoints (model + replay buffer)
     # share of training starts drawn from the bank's near-standing states (0: the task's bank as is)
     standing_start_share: float = 0.0
-    # share of training starts drawn from settled deep crouches (banks.training_crouches, 512 per
+    # share of training starts drawn from settled deep crouches (banks.training_posed, 512 per
     # robot, the same for every seed, cached; 0: none)
     crouch_start_share: float = 0.0
+    # share of training starts drawn from settled sitting poses (banks.sit_bank, as the crouches)
+    sit_start_share: float = 0.0
     # exploration noise with power spectrum 1/f**beta along each episode (0: SB3's white noise,
     # 1: pink; agents/colored_noise.py)
     exploration_noise_beta: float = 0.0
@@ -156,7 +158,7 @@ class OffPolicyPreset:
 
     def __post_init__(self) -> None:
         self.lift()  # refuses a lift without its end
-        check_start_shares(self, "standing_start_share", "crouch_start_share")
+        check_start_shares(self, "standing_start_share", "crouch_start_share", "sit_start_share")
         if self.select_every < 0 or self.select_episodes < 1:
             raise AgentError(
                 f"select_every={self.select_every}, select_episodes={self.select_episodes}: the "
@@ -460,7 +462,7 @@ class SB3Agent(Agent):
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         n = num_envs or p.num_envs
-        env = GetUpVectorEnv(spec, num_envs=n, seed=seed, **training_starts(spec, train_bank_size, p.standing_start_share, p.crouch_start_share))
+        env = GetUpVectorEnv(spec, num_envs=n, seed=seed, **training_starts(spec, train_bank_size, p.standing_start_share, p.crouch_start_share, p.sit_start_share))
         venv = VecMonitor(SB3VecEnv(env))
         torch_device = device or "cpu"
         ckpt = out / CHECKPOINT

@@ -34,6 +34,7 @@ import io
 import json
 import os
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -277,7 +278,7 @@ def _robot_key(robot: Robot) -> str:
 
 
 def bank_path(robot: Robot, split: str, seed: int, size: int, generator: str = EVAL_GENERATOR):
-    fingerprint = crouch_fingerprint() if generator == CROUCH_GENERATOR else generator_fingerprint()
+    fingerprint = posed_fingerprint(generator) if generator in POSED else generator_fingerprint()
     name = f"{robot.name}-{_robot_key(robot)}-{generator}-g{fingerprint}-{split}-s{seed}-n{size}.npz"
     return cache_dir("banks") / name
 
@@ -303,8 +304,8 @@ def pinned_hash(robot: Robot, split: str, seed: int, size: int, generator: str =
 
 
 def rebuild_hint(robot: Robot, split: str, generator: str = EVAL_GENERATOR) -> str:
-    if generator == CROUCH_GENERATOR:
-        return "delete it: training with crouch starts builds it again"
+    if generator in POSED:
+        return f"delete it: training with {POSED[generator].what} starts builds it again"
     return f"delete it and rebuild with `getup-bench banks build --robot {robot.name} --split {split}`"
 
 
@@ -327,8 +328,8 @@ def load_or_build(
         if bank.model_hash != robot.model_hash or len(bank) != size:
             raise BankError(f"{path}: bank is for another model or size than its name says; {hint}")
         return bank
-    if generator == CROUCH_GENERATOR:
-        bank = crouch_bank(robot, size, seed)
+    if generator in POSED:
+        bank = posed_bank(POSED[generator], robot, size, seed)
     else:
         bank = generate_bank(robot, size, seed, split, generator, progress=progress)
     atomic_write_bytes(path, bank.to_bytes())
@@ -383,7 +384,23 @@ CROUCH_MAX_TILT_DEG = 60.0
 CROUCH_LEAN_RAD = (-0.3, 1.2)
 CROUCH_ARM_RAD = 0.5
 CROUCH_GENERATOR = "crouch-v1"
-CROUCH_BANK_SIZE = 512  # per robot, for training starts
+
+#: Sitting starts (``sit_bank``): hip flexion ~ U[SIT_HIP_RAD] (clipped to the joint's range), knee
+#: bend ~ U[SIT_KNEE_RAD], ankle ± SIT_ANKLE_RAD, elbow ~ U[SIT_ELBOW_RAD], shoulder ±
+#: SIT_SHOULDER_RAD (arms that may prop behind), the trunk tilted back by ~ U[SIT_BACK_RAD];
+#: placed just above the floor and settled 2 s holding those targets. Kept are the states that
+#: settle with the trunk pitch in SIT_PITCH_DEG (upright to leaning back) and the head in
+#: SIT_HEIGHT of its standing height: seated, legs out or knees up (most of the rest lie back).
+SIT_HIP_RAD = (0.9, 1.8)
+SIT_KNEE_RAD = (0.0, 2.4)
+SIT_ANKLE_RAD = 0.5
+SIT_ELBOW_RAD = (-1.5, 0.0)
+SIT_SHOULDER_RAD = 2.0
+SIT_BACK_RAD = (-0.9, 0.5)
+SIT_PITCH_DEG = (-60.0, 20.0)
+SIT_HEIGHT = (0.3, 0.8)
+SIT_GENERATOR = "sit-v1"
+POSED_BANK_SIZE = 512  # per robot and kind, for training starts
 
 
 def _lowest_points(robot: Robot, qpos: np.ndarray) -> np.ndarray:
@@ -402,14 +419,46 @@ def _lowest_points(robot: Robot, qpos: np.ndarray) -> np.ndarray:
     return low
 
 
-def crouch_bank(robot: Robot, size: int, seed: int, threads: int | None = None) -> Bank:
-    """``size`` settled deep crouches of ``robot`` (see :data:`DEEP_CROUCH_RAD`), deterministic in
-    robot, seed and size: a training-side start distribution from which rising is a short motion,
-    so a learner meets the last part of a get-up from the start of training."""
+def _crouch_pose(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+    c = rng.uniform(*DEEP_CROUCH_RAD, size=n)
+    lean = rng.uniform(*CROUCH_LEAN_RAD, size=n)
+    arms = rng.uniform(-CROUCH_ARM_RAD, CROUCH_ARM_RAD, size=(n, 2))
+    offset = np.stack([arms[:, 0], arms[:, 1], -c - lean, 2 * c, -c], axis=1)  # [elbow, shoulder, hip, knee, ankle]
+    return offset, np.zeros(n)
+
+
+def _sit_pose(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+    hip = rng.uniform(*SIT_HIP_RAD, size=n)
+    knee = rng.uniform(*SIT_KNEE_RAD, size=n)
+    ankle = rng.uniform(-SIT_ANKLE_RAD, SIT_ANKLE_RAD, size=n)
+    elbow = rng.uniform(*SIT_ELBOW_RAD, size=n)
+    shoulder = rng.uniform(-SIT_SHOULDER_RAD, SIT_SHOULDER_RAD, size=n)
+    back = rng.uniform(*SIT_BACK_RAD, size=n)
+    return np.stack([elbow, shoulder, -hip, knee, ankle], axis=1), back
+
+
+@dataclass(frozen=True)
+class PosedStarts:
+    """A generator of training starts: poses drawn by ``pose`` (pitch-joint offsets from the hold
+    pose and a backward trunk tilt), placed just above the floor, settled 2 s holding those
+    targets, and kept when the settled trunk pitch and head height (of the standing height) fall
+    within ``pitch_deg`` and ``height``."""
+
+    generator: str
+    what: str  # for messages
+    option: str  # the preset field that asks for these starts
+    stream: int  # of the random generator, distinct per kind
+    pose: Callable[[np.random.Generator, int], tuple[np.ndarray, np.ndarray]]
+    pitch_deg: tuple[float, float]
+    height: tuple[float, float]
+
+
+def posed_bank(kind: PosedStarts, robot: Robot, size: int, seed: int, threads: int | None = None) -> Bank:
+    """``size`` settled starts of ``kind`` for ``robot``, deterministic in robot, seed and size."""
     if size < 1:
-        raise BankError(f"a crouch bank needs size >= 1, got {size}")
+        raise BankError(f"a {kind.what} bank needs size >= 1, got {size}")
     threads = threads or int(os.environ.get("GETUP_BENCH_THREADS", 0)) or os.cpu_count() or 1
-    rng = np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(robot.name.encode()), 1]))
+    rng = np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(robot.name.encode()), kind.stream]))
     m = robot.model
     lo, hi = robot.pitch_ctrlrange[:, 0], robot.pitch_ctrlrange[:, 1]
     hold = robot.hold_ctrl()
@@ -421,67 +470,101 @@ def crouch_bank(robot: Robot, size: int, seed: int, threads: int | None = None) 
     while have < size:
         if tried >= 10 * n:  # ten batches
             raise BankError(
-                f"{robot.name}: only {have} of {tried} deep-crouch candidates settled upright with the head "
-                f"above {CROUCH_MIN_HEIGHT} of its standing height; train it without crouch starts "
-                "(--set crouch_start_share=0)"
+                f"{robot.name}: only {have} of {tried} {kind.what} candidates settled with the trunk "
+                f"pitch in {kind.pitch_deg} degrees and the head in {kind.height} of its standing "
+                f"height; train it without them (--set {kind.option}=0)"
             )
         tried += n
-        c = rng.uniform(*DEEP_CROUCH_RAD, size=n)
-        lean = rng.uniform(*CROUCH_LEAN_RAD, size=n)
-        arms = rng.uniform(-CROUCH_ARM_RAD, CROUCH_ARM_RAD, size=(n, 2))
-        offset = np.stack([arms[:, 0], arms[:, 1], -c - lean, 2 * c, -c], axis=1)  # [elbow, shoulder, hip, knee, ankle]
+        offset, back = kind.pose(rng, n)
         targets = np.clip(hold[robot.pitch_actuators[0]] + offset, lo, hi)
         ctrl = np.tile(hold, (n, 1))
         qpos = np.tile(robot.nominal_qpos, (n, 1))
         for side in range(2):
             ctrl[:, robot.pitch_actuators[side]] = targets
             qpos[:, joint_q[side]] = targets
+        for i in np.flatnonzero(back):  # tilt the trunk backwards about the world y axis
+            tilt = np.empty(4)
+            mujoco.mju_axisAngle2Quat(tilt, np.array([0.0, 1.0, 0.0]), -back[i])
+            mujoco.mju_mulQuat(qpos[i, 3:7], tilt, qpos[i, 3:7].copy())
         qpos[:, 2] += STANDING_CLEARANCE - _lowest_points(robot, qpos)
         state = np.tile(reset_state, (n, 1))
         state[:, 1 : 1 + m.nq] = qpos
         final, block, stable = _settle(robot, state, ctrl, threads)
         r = sem.Readings.parse(block)
-        upright = np.abs(sem.trunk_pitch(r.trunk_quat)) < np.deg2rad(CROUCH_MAX_TILT_DEG)
-        high = sem.head_height(r.head_z, r.feet_z) >= CROUCH_MIN_HEIGHT * robot.nominal_head_height
-        keep = np.flatnonzero(stable & upright & high)[: size - have]
+        pitch = np.rad2deg(sem.trunk_pitch(r.trunk_quat))
+        height = sem.head_height(r.head_z, r.feet_z) / robot.nominal_head_height
+        within = (kind.pitch_deg[0] < pitch) & (pitch < kind.pitch_deg[1])
+        within &= (kind.height[0] <= height) & (height < kind.height[1])
+        keep = np.flatnonzero(stable & within)[: size - have]
         kept_q.append(final[keep, 1 : 1 + robot.nq])
         kept_c.append(ctrl[keep])
         have += keep.size
-    return Bank(robot.name, robot.model_hash, "train", seed, CROUCH_GENERATOR, np.concatenate(kept_q), np.concatenate(kept_c))
+    return Bank(robot.name, robot.model_hash, "train", seed, kind.generator, np.concatenate(kept_q), np.concatenate(kept_c))
+
+
+CROUCH = PosedStarts(CROUCH_GENERATOR, "deep-crouch", "crouch_start_share", 1, _crouch_pose,
+                     (-CROUCH_MAX_TILT_DEG, CROUCH_MAX_TILT_DEG), (CROUCH_MIN_HEIGHT, np.inf))  # fmt: skip
+SIT = PosedStarts(SIT_GENERATOR, "sitting", "sit_start_share", 2, _sit_pose, SIT_PITCH_DEG, SIT_HEIGHT)
+POSED = {kind.generator: kind for kind in (CROUCH, SIT)}
+
+
+def crouch_bank(robot: Robot, size: int, seed: int, threads: int | None = None) -> Bank:
+    """``size`` settled deep crouches of ``robot`` (see :data:`DEEP_CROUCH_RAD`): a training-side
+    start distribution from which rising is a short motion, so a learner meets the last part of a
+    get-up from the start of training."""
+    return posed_bank(CROUCH, robot, size, seed, threads)
+
+
+def sit_bank(robot: Robot, size: int, seed: int, threads: int | None = None) -> Bank:
+    """``size`` settled sitting poses of ``robot`` (see :data:`SIT_HIP_RAD`): the middle of a get-up
+    from the back (sat up, feet not yet under the body)."""
+    return posed_bank(SIT, robot, size, seed, threads)
 
 
 @functools.cache
-def crouch_fingerprint() -> str:
-    """Hash of the deep-crouch generator's code, its constants and the MuJoCo version: the cache
-    key of :func:`crouch_bank`'s banks, as :func:`generator_fingerprint` is of the fallen banks."""
-    code = (_lowest_points, _settle, crouch_bank, sem.head_height, sem.trunk_pitch)
+def posed_fingerprint(generator: str) -> str:
+    """Hash of a posed-start generator's code, its constants and the MuJoCo version: the cache key
+    of its banks, as :func:`generator_fingerprint` is of the fallen banks."""
+    kind = POSED[generator]
+    code = (_lowest_points, _settle, posed_bank, kind.pose, sem.head_height, sem.trunk_pitch)
     parts = [inspect.getsource(f) for f in code]
     parts += [
-        repr((DEEP_CROUCH_RAD, CROUCH_LEAN_RAD, CROUCH_ARM_RAD, CROUCH_MIN_HEIGHT, CROUCH_MAX_TILT_DEG)),
+        repr((kind.generator, kind.stream, kind.pitch_deg, kind.height)),
+        repr((DEEP_CROUCH_RAD, CROUCH_LEAN_RAD, CROUCH_ARM_RAD) if kind is CROUCH else
+             (SIT_HIP_RAD, SIT_KNEE_RAD, SIT_ANKLE_RAD, SIT_ELBOW_RAD, SIT_SHOULDER_RAD, SIT_BACK_RAD)),  # fmt: skip
         repr((STANDING_CLEARANCE, SETTLE_STEPS, _CHUNK_STEPS)),
         mujoco.__version__,
     ]
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:8]
 
 
-def training_crouches(robot: Robot) -> Bank:
-    """The robot's deep-crouch training starts (:data:`CROUCH_BANK_SIZE` states, seed 0, the same
-    for every training seed), built once into the user cache."""
-    return load_or_build(robot, "train", 0, CROUCH_BANK_SIZE, CROUCH_GENERATOR, progress=False)
+def training_posed(robot: Robot, generator: str = CROUCH_GENERATOR) -> Bank:
+    """The robot's posed training starts of ``generator`` (:data:`POSED_BANK_SIZE` states, seed 0,
+    the same for every training seed), built once into the user cache."""
+    return load_or_build(robot, "train", 0, POSED_BANK_SIZE, generator, progress=False)
 
 
-def with_crouch_share(robot: Robot, bank: Bank, share: float, crouches: Bank) -> Bank:
-    """``bank`` with the states of ``crouches`` (a :func:`crouch_bank`) repeated into it to make
-    ``share`` of the states: a training-side start distribution, recorded by the agent that asks
-    for it."""
-    if not 0.0 <= share < 1.0:
-        raise BankError(f"crouch share must be in [0, 1), got {share}")
-    if share == 0.0 or len(crouches) == 0:
+def with_start_shares(robot: Robot, bank: Bank, shares: list[tuple[float, Bank]]) -> Bank:
+    """``bank`` with the states of each posed bank in ``shares`` repeated into it to make its
+    ``share`` of all states: a training-side start distribution, recorded by the agent that asks
+    for it. The posed banks are appended in the order given."""
+    for share, starts in shares:
+        if not 0.0 <= share < 1.0:
+            raise BankError(f"{POSED[starts.generator].what} share must be in [0, 1), got {share}")
+    total = sum(share for share, starts in shares if len(starts))
+    if total >= 1.0:
+        raise BankError(f"the posed start shares add up to {total:g}; together they must stay below 1")
+    qpos, ctrl, name = [bank.qpos], [bank.ctrl], bank.generator
+    for share, starts in shares:
+        if share == 0.0 or len(starts) == 0:
+            continue
+        order = np.resize(np.arange(len(starts)), int(round(share / (1.0 - total) * len(bank))))
+        qpos.append(starts.qpos[order])
+        ctrl.append(starts.ctrl[order])
+        name += f"+{starts.generator.split('-')[0]}{share:g}"
+    if len(qpos) == 1:
         return bank
-    want = int(round(share / (1.0 - share) * len(bank)))
-    order = np.resize(np.arange(len(crouches)), want)
-    return Bank(bank.robot, bank.model_hash, bank.split, bank.seed, f"{bank.generator}+crouch{share:g}",
-                np.concatenate([bank.qpos, crouches.qpos[order]]), np.concatenate([bank.ctrl, crouches.ctrl[order]]))  # fmt: skip
+    return Bank(bank.robot, bank.model_hash, bank.split, bank.seed, name, np.concatenate(qpos), np.concatenate(ctrl))
 
 
 POSTURES = ("prone", "supine", "side_or_other")
