@@ -412,6 +412,44 @@ def test_a_lift_by_posture_gives_each_slot_its_posture_share_in_training(tiny_pr
     assert state["postures"]["prone"]["level"] == 7 and state["postures"]["supine"]["level"] == 10
 
 
+def test_episodes_from_posed_starts_are_marked_and_can_be_left_out_of_the_lift(tiny_presets, tmp_path, monkeypatch):
+    from sb3_contrib import CrossQ
+
+    from getup_bench.agents import sb3
+    from getup_bench.agents.base import training_starts
+    from getup_bench.tasks import banks
+    from getup_bench.tasks.envs import GetUpVectorEnv
+
+    monkeypatch.setattr(banks, "POSED_BANK_SIZE", 4)
+    starts = training_starts(SPEC, 32, crouch_share=0.2)
+    env = GetUpVectorEnv(TASK, num_envs=4, seed=0, **starts)
+    assert starts["banks"][0].own == 32 and len(starts["banks"][0]) == 40
+    env.core.reset(np.arange(4), robots=[0] * 4, bank_index=[0, 31, 32, 39])
+    assert env.core.start_posed.tolist() == [False, False, True, True]
+    env.core.reset(np.arange(4), robots=[0] * 4, qpos=list(starts["banks"][0].qpos[36:40]), ctrl=list(starts["banks"][0].ctrl[36:40]))
+    assert not env.core.start_posed.any()  # explicit states are not the bank's appended ones
+    env.close()
+    with pytest.raises(AgentError, match="lift_own_starts=True shapes a success-driven lift"):
+        sb3.CrossQPreset(lift_share=0.6, lift_end=1000, lift_own_starts=True)
+
+    # every step ends both episodes standing, all from posed starts: 60 episodes in 30 vec-steps
+    real_wait = sb3.SB3VecEnv.step_wait
+
+    def posed_stand(self):
+        obs, rew, dones, infos = real_wait(self)
+        assert all("start_posed" in info for info, done in zip(infos, dones, strict=True) if done)
+        ended = {"is_success": True, "start_posture": "prone", "start_posed": True}
+        return obs, rew, np.ones_like(dones), [{**info, **ended} for info in infos]
+
+    monkeypatch.setattr(sb3.SB3VecEnv, "step_wait", posed_stand)
+    presets = sb3.CrossQAgent.presets
+    for own, level in ((False, 9), (True, 10)):  # a window of 40 stood: one level down, unless left out
+        lifted = dataclasses.replace(presets["tiny"], lift_share=0.4, lift_end=10_000, lift_success=0.5, lift_own_starts=own)
+        monkeypatch.setitem(presets, "tiny-lift", lifted)
+        get_agent("crossq").train(SPEC, 60, 0, tmp_path / str(own), preset="tiny-lift", progress=False, train_bank_size=32)
+        assert CrossQ.load(tmp_path / str(own) / sb3.CHECKPOINT, device="cpu").getup_lift_state["level"] == level
+
+
 def test_a_lift_without_its_end_is_refused_before_training(tiny_presets, tmp_path):
     crossq = get_agent("crossq")
     crossq.set_overrides(["lift_share=0.3"], preset="tiny")

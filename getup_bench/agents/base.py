@@ -297,7 +297,8 @@ class LiftSchedule:
     any case. With ``by_posture`` each start posture (:data:`~getup_bench.tasks.banks.POSTURES`)
     has a level of its own, lowered by its own episodes' outcomes over a window of
     :attr:`POSTURE_WINDOW`, so a way up found from one posture does not take the lift away from
-    the others. The levels and the outcomes so far are :meth:`new_state`'s dict, which
+    the others. With ``own_starts`` the agent leaves out episodes that began from posed training
+    starts (crouches, seats), so their easier successes do not lower it. The levels and the outcomes so far are :meth:`new_state`'s dict, which
     :meth:`record` updates and an agent keeps with its checkpoint.
     """
 
@@ -305,6 +306,7 @@ class LiftSchedule:
     end: int = 0
     on_success: float = 0.0
     by_posture: bool = False
+    own_starts: bool = False
 
     SUCCESS_WINDOW: ClassVar[int] = 40
     # smaller: each posture sees about a third to a half of the episodes, and all its levels
@@ -323,12 +325,12 @@ class LiftSchedule:
                 f"lift_success={self.on_success}: the training success that lowers the lift is a "
                 "fraction in [0, 1] (0: the linear schedule), e.g. --set lift_success=0.5"
             )
-        if self.by_posture and not (self.share and self.on_success):
-            raise AgentError(
-                "lift_by_posture=True lowers a success-driven lift per start posture: it needs "
-                "lift_share, lift_end and lift_success too, e.g. --set lift_share=0.6 --set "
-                "lift_end=200000 --set lift_success=0.5"
-            )
+        for name, on in (("lift_by_posture", self.by_posture), ("lift_own_starts", self.own_starts)):
+            if on and not (self.share and self.on_success):
+                raise AgentError(
+                    f"{name}=True shapes a success-driven lift: it needs lift_share, lift_end and "
+                    "lift_success too, e.g. --set lift_share=0.6 --set lift_end=200000 --set lift_success=0.5"
+                )
 
     def new_state(self) -> dict[str, Any]:
         if self.by_posture:

@@ -91,6 +91,7 @@ class SB3VecEnv(VecEnv):
                 "time_to_stand": float(info["time_to_stand"][i]),
                 "robot": str(info["robot"][i]),
                 "start_posture": str(info["start_posture"][i]),
+                "start_posed": bool(info["start_posed"][i]),
             }
         return _to_np(obs).astype(np.float32), _to_np(rew).astype(np.float32), dones, infos
 
@@ -149,6 +150,9 @@ class OffPolicyPreset:
     # with lift_success: one level per start posture (prone, supine, side), each lowered by the
     # success of its own episodes (LiftSchedule.by_posture)
     lift_by_posture: bool = False
+    # with lift_success: only episodes from the task's own training starts count, not those from
+    # crouch or sitting starts (LiftSchedule.own_starts)
+    lift_own_starts: bool = False
     # model selection (as the paper's EvalCallback "best model"): every select_every transitions
     # and at the end, the deterministic policy from select_episodes fixed training starts per
     # training robot (TrainingStartCheck); the policy that stood from most of them is the seed's
@@ -167,7 +171,7 @@ class OffPolicyPreset:
             )
 
     def lift(self) -> LiftSchedule:
-        return LiftSchedule(self.lift_share, self.lift_end, self.lift_success, self.lift_by_posture)
+        return LiftSchedule(self.lift_share, self.lift_end, self.lift_success, self.lift_by_posture, self.lift_own_starts)
 
     def kwargs(self) -> dict[str, Any]:
         return dict(
@@ -341,6 +345,8 @@ class LiftCallback(BaseCallback):
     def _on_step(self) -> bool:
         infos, dones = self.locals["infos"], self.locals["dones"]
         ended = [infos[i] for i in np.flatnonzero(dones)]
+        if self.schedule.own_starts:  # posed starts (crouches, seats) do not lower the lift
+            ended = [info for info in ended if not info.get("start_posed", False)]
         self.schedule.record(
             getattr(self.model, self.STATE),
             [info.get("is_success", False) for info in ended],

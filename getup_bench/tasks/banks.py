@@ -75,6 +75,9 @@ class Bank:
     #: the content hash the file recorded when it was written (None: not read from a file, or an
     #: older file without one)
     recorded_hash: str | None = field(default=None, repr=False)
+    #: states [0, own) are the task's own, the rest posed training starts appended by
+    #: :func:`with_start_shares` (None: all the task's own)
+    own: int | None = field(default=None, repr=False)
 
     def __len__(self) -> int:
         return int(self.qpos.shape[0])
@@ -564,7 +567,8 @@ def with_start_shares(robot: Robot, bank: Bank, shares: list[tuple[float, Bank]]
         name += f"+{starts.generator.split('-')[0]}{share:g}"
     if len(qpos) == 1:
         return bank
-    return Bank(bank.robot, bank.model_hash, bank.split, bank.seed, name, np.concatenate(qpos), np.concatenate(ctrl))
+    own = len(bank) if bank.own is None else bank.own
+    return Bank(bank.robot, bank.model_hash, bank.split, bank.seed, name, np.concatenate(qpos), np.concatenate(ctrl), own=own)  # fmt: skip
 
 
 POSTURES = ("prone", "supine", "side_or_other")
