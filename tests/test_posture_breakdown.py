@@ -60,4 +60,17 @@ def test_crouch_starts_tell_a_policy_that_rises_from_one_that_does_not(tool, tmp
     assert data["rows"]["zero"]["sigmaban"]["successes"] < 6
     with pytest.raises(SystemExit):
         tool.main(["--task", "GetUp-Sigmaban-v2", "--crouches", "-3", f"zero={zero}"])
-    assert "--crouches -3: give a number of crouch states >= 1" in capsys.readouterr().err
+    assert "--crouches -3: give a number of posed states >= 1" in capsys.readouterr().err
+
+
+def test_sitting_starts_tell_the_seeds_that_stand_from_the_back_from_those_that_stay_seated(tool, tmp_path):
+    runs = Path(__file__).resolve().parents[1] / "docs/data/runs/GetUp-Sigmaban-v2/crossq-cpu+62d9762b"
+    out = tmp_path / "counts.json"
+    argv = ["--task", "GetUp-Sigmaban-v2", "--sits", "4", "--out", str(out)]
+    assert tool.main([*argv, f"all={runs / 'seed-1/policy.onnx'}", f"prone_only={runs / 'seed-4/policy.onnx'}"]) == 0
+    data = json.loads(out.read_text())
+    assert data["starts"] == "sit_bank(seed=0, size=4)"
+    assert data["rows"]["all"]["sigmaban"]["successes"] == 4  # 100 % held-out, supine included
+    assert data["rows"]["prone_only"]["sigmaban"]["successes"] == 0  # 46 %: the prone way up only
+    with pytest.raises(SystemExit):
+        tool.main([*argv, "--crouches", "4", "a=b.onnx"])

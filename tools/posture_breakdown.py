@@ -6,7 +6,8 @@ classed by its trunk pitch (prone > 30°, supine < -30°, else side or other) an
 how it ends (stood; half up: head 0.4-0.8 H, sitting or kneeling; low: head below 0.4 H;
 terminated). Prints a markdown table; ``--out`` keeps the counts as JSON. ``--crouches N`` runs
 the policies from N deep-crouch training starts (``banks.crouch_bank``, seed 0) of each evaluation
-robot instead: can the policy rise from a crouch?
+robot instead: can the policy rise from a crouch? ``--sits N`` does the same from N sitting starts
+(``banks.sit_bank``).
 
     .venv/bin/python tools/posture_breakdown.py --task GetUp-Sigmaban-v2 s2=zoo:e9fecebd:s2
     .venv/bin/python tools/posture_breakdown.py --task GetUp-Sigmaban-v2 --crouches 200 s2=zoo:e9fecebd:s2
@@ -25,7 +26,7 @@ from getup_bench.agents.baselines import OnnxPolicy
 from getup_bench.eval.evaluate import OUTCOMES, evaluate_policy
 from getup_bench.leaderboard import zoo
 from getup_bench.leaderboard.store import LeaderboardError
-from getup_bench.tasks.banks import CROUCH_GENERATOR, POSTURES, load_or_build
+from getup_bench.tasks.banks import CROUCH_GENERATOR, POSTURES, SIT_GENERATOR, load_or_build
 from getup_bench.tasks.envs import task_robots
 from getup_bench.tasks.registry import UnknownTaskError, get_spec
 
@@ -56,11 +57,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--task", required=True)
     ap.add_argument("--agent", default="crossq", choices=("crossq", "sac", "tqc"), help="of checkpoint.zip files")
     ap.add_argument("--out", help="write the counts here as JSON")
-    ap.add_argument("--crouches", type=int, default=0, metavar="N", help="start from N deep crouches instead")
+    posed = ap.add_mutually_exclusive_group()
+    posed.add_argument("--crouches", type=int, default=0, metavar="N", help="start from N deep crouches instead")
+    posed.add_argument("--sits", type=int, default=0, metavar="N", help="start from N sitting poses instead")
     ap.add_argument("policies", nargs="+", metavar="LABEL=POLICY")
     args = ap.parse_args(argv)
-    if args.crouches < 0:
-        ap.error(f"--crouches {args.crouches}: give a number of crouch states >= 1, or 0 for the evaluation banks")
+    for flag, n in (("--crouches", args.crouches), ("--sits", args.sits)):
+        if n < 0:
+            ap.error(f"{flag} {n}: give a number of posed states >= 1, or 0 for the evaluation banks")
+    generator, size = (CROUCH_GENERATOR, args.crouches) if args.crouches else (SIT_GENERATOR, args.sits)
     torch.set_num_threads(1)
     try:  # every policy is loaded before the first evaluation, so a bad one fails at once
         spec = get_spec(args.task)
@@ -69,13 +74,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"posture_breakdown: {exc}", file=sys.stderr)
         return 2
     banks = None
-    if args.crouches:
+    if size:
         robots = task_robots(spec, "eval")
-        banks = [load_or_build(robot, "train", 0, args.crouches, CROUCH_GENERATOR, progress=False) for robot in robots]
+        banks = [load_or_build(robot, "train", 0, size, generator, progress=False) for robot in robots]
     rows = {label: evaluate_policy(policy, spec, by_posture=True, banks=banks) for label, policy in policies.items()}
     print("\n".join(table(rows)))
     if args.out:
-        starts = f"crouch_bank(seed=0, size={args.crouches})" if args.crouches else "evaluation banks"
+        starts = f"{generator.split('-')[0]}_bank(seed=0, size={size})" if size else "evaluation banks"
         atomic_write_json(args.out, {"task": args.task, "spec_hash": spec.hash, "starts": starts, "rows": rows})
     return 0
 
