@@ -30,7 +30,7 @@ import numpy as np
 
 from getup_bench._io import atomic_write_bytes, atomic_write_text
 from getup_bench.tasks import semantics as sem
-from getup_bench.tasks.banks import POSTURES
+from getup_bench.tasks.banks import POSED, POSTURES
 from getup_bench.tasks.spec import TaskSpec
 
 VMAX = 2 * math.pi  # rad/s: the action bound (uhg-spec §3)
@@ -298,8 +298,9 @@ class LiftSchedule:
     has a level of its own, lowered by its own episodes' outcomes over a window of
     :attr:`POSTURE_WINDOW`, so a way up found from one posture does not take the lift away from
     the others. With ``own_starts`` the agent leaves out episodes that began from posed training
-    starts (crouches, seats), so their easier successes do not lower it. The levels and the outcomes so far are :meth:`new_state`'s dict, which
-    :meth:`record` updates and an agent keeps with its checkpoint.
+    starts (crouches, seats), so their easier successes do not lower it. The levels and the
+    outcomes so far are :meth:`new_state`'s dict, which :meth:`record` updates and an agent keeps
+    with its checkpoint.
     """
 
     share: float = 0.0
@@ -384,7 +385,7 @@ def check_start_shares(preset: Any, *names: str) -> None:
         share = getattr(preset, name)
         if not 0.0 <= share < 1.0:
             raise AgentError(f"{name}={share}: a share of the training starts is in [0, 1), e.g. --set {name}=0.2")
-    posed = [name for name in names if name in ("crouch_start_share", "sit_start_share")]
+    posed = [name for name in names if name in {kind.option for kind in POSED.values()}]
     if sum(getattr(preset, name) for name in posed) >= 1.0:
         shown = ", ".join(f"{name}={getattr(preset, name)}" for name in posed)
         raise AgentError(f"{shown}: these shares of the training starts must add up to less than 1")

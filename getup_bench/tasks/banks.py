@@ -454,6 +454,7 @@ class PosedStarts:
     pose: Callable[[np.random.Generator, int], tuple[np.ndarray, np.ndarray]]
     pitch_deg: tuple[float, float]
     height: tuple[float, float]
+    constants: tuple  # the constants ``pose`` draws from, for the cache fingerprint
 
 
 def posed_bank(kind: PosedStarts, robot: Robot, size: int, seed: int, threads: int | None = None) -> Bank:
@@ -506,8 +507,10 @@ def posed_bank(kind: PosedStarts, robot: Robot, size: int, seed: int, threads: i
 
 
 CROUCH = PosedStarts(CROUCH_GENERATOR, "deep-crouch", "crouch_start_share", 1, _crouch_pose,
-                     (-CROUCH_MAX_TILT_DEG, CROUCH_MAX_TILT_DEG), (CROUCH_MIN_HEIGHT, np.inf))  # fmt: skip
-SIT = PosedStarts(SIT_GENERATOR, "sitting", "sit_start_share", 2, _sit_pose, SIT_PITCH_DEG, SIT_HEIGHT)
+                     (-CROUCH_MAX_TILT_DEG, CROUCH_MAX_TILT_DEG), (CROUCH_MIN_HEIGHT, np.inf),
+                     (DEEP_CROUCH_RAD, CROUCH_LEAN_RAD, CROUCH_ARM_RAD))  # fmt: skip
+SIT = PosedStarts(SIT_GENERATOR, "sitting", "sit_start_share", 2, _sit_pose, SIT_PITCH_DEG, SIT_HEIGHT,
+                  (SIT_HIP_RAD, SIT_KNEE_RAD, SIT_ANKLE_RAD, SIT_ELBOW_RAD, SIT_SHOULDER_RAD, SIT_BACK_RAD))  # fmt: skip
 POSED = {kind.generator: kind for kind in (CROUCH, SIT)}
 
 
@@ -533,8 +536,7 @@ def posed_fingerprint(generator: str) -> str:
     parts = [inspect.getsource(f) for f in code]
     parts += [
         repr((kind.generator, kind.stream, kind.pitch_deg, kind.height)),
-        repr((DEEP_CROUCH_RAD, CROUCH_LEAN_RAD, CROUCH_ARM_RAD) if kind is CROUCH else
-             (SIT_HIP_RAD, SIT_KNEE_RAD, SIT_ANKLE_RAD, SIT_ELBOW_RAD, SIT_SHOULDER_RAD, SIT_BACK_RAD)),  # fmt: skip
+        repr(kind.constants),
         repr((STANDING_CLEARANCE, SETTLE_STEPS, _CHUNK_STEPS)),
         mujoco.__version__,
     ]

@@ -192,6 +192,7 @@ class GetUpCore:
             if qpos is not None:
                 q = be.asarray(np.stack([qpos[int(j)] for j in _to_np(sel)]), xp.float64)
                 c = be.asarray(np.stack([ctrl[int(j)] for j in _to_np(sel)]), xp.float64)
+                self.start_posed[rid] = False
             else:
                 if bank_index is None:
                     idx = self.sampler.integers(self._bank_qpos[r].shape[0], (int(sel.shape[0]),))
@@ -199,8 +200,6 @@ class GetUpCore:
                     idx = be.asarray(bank_index, xp.int64)[sel]
                 q, c = self._bank_qpos[r][idx], self._bank_ctrl[r][idx]
                 self.start_posed[rid] = idx >= self._bank_own[r]
-            if qpos is not None:
-                self.start_posed[rid] = False
             be.set_state(rid, r, q, c)
             if self.randomize:
                 be.set_model_fields(rid, r, self._sample_fields(r, int(sel.shape[0])))
