@@ -423,11 +423,11 @@ def test_episodes_from_posed_starts_are_marked_and_can_be_left_out_of_the_lift(t
     monkeypatch.setattr(banks, "POSED_BANK_SIZE", 4)
     starts = training_starts(SPEC, 32, crouch_share=0.2)
     env = GetUpVectorEnv(TASK, num_envs=4, seed=0, **starts)
-    assert starts["banks"][0].own == 32 and len(starts["banks"][0]) == 40
+    assert starts["banks"][0].sources.tolist() == [0] * 32 + [1] * 8 and len(starts["banks"][0]) == 40
     env.core.reset(np.arange(4), robots=[0] * 4, bank_index=[0, 31, 32, 39])
-    assert env.core.start_posed.tolist() == [False, False, True, True]
+    assert env.core.start_source.tolist() == [0, 0, 1, 1]
     env.core.reset(np.arange(4), robots=[0] * 4, qpos=list(starts["banks"][0].qpos[36:40]), ctrl=list(starts["banks"][0].ctrl[36:40]))
-    assert not env.core.start_posed.any()  # explicit states are not the bank's appended ones
+    assert not env.core.start_source.any()  # explicit states are not the bank's appended ones
     env.close()
     with pytest.raises(AgentError, match="lift_own_starts=True shapes a success-driven lift"):
         sb3.CrossQPreset(lift_share=0.6, lift_end=1000, lift_own_starts=True)
@@ -437,8 +437,8 @@ def test_episodes_from_posed_starts_are_marked_and_can_be_left_out_of_the_lift(t
 
     def posed_stand(self):
         obs, rew, dones, infos = real_wait(self)
-        assert all("start_posed" in info for info, done in zip(infos, dones, strict=True) if done)
-        ended = {"is_success": True, "start_posture": "prone", "start_posed": True}
+        assert all(info["start_source"] == "own" for info, done in zip(infos, dones, strict=True) if done)
+        ended = {"is_success": True, "start_posture": "prone", "start_source": "crouch"}
         return obs, rew, np.ones_like(dones), [{**info, **ended} for info in infos]
 
     monkeypatch.setattr(sb3.SB3VecEnv, "step_wait", posed_stand)
@@ -448,6 +448,67 @@ def test_episodes_from_posed_starts_are_marked_and_can_be_left_out_of_the_lift(t
         monkeypatch.setitem(presets, "tiny-lift", lifted)
         get_agent("crossq").train(SPEC, 60, 0, tmp_path / str(own), preset="tiny-lift", progress=False, train_bank_size=32)
         assert CrossQ.load(tmp_path / str(own) / sb3.CHECKPOINT, device="cpu").getup_lift_state["level"] == level
+
+
+def test_a_lift_by_source_lowers_each_start_source_on_its_own_episodes():
+    from getup_bench.agents.base import LiftSchedule
+
+    lift = LiftSchedule(0.6, 1000, on_success=0.5, by_source=True)
+    window = LiftSchedule.POSTURE_WINDOW
+    state = lift.new_state()
+    assert lift.groups == ("own", "crouch", "sit")
+    # crouches stand, seats do not: only the crouches' lift goes down
+    lift.record(state, [True, False] * window, sources=["crouch", "sit"] * window)
+    assert lift.at(10, state, "crouch") == pytest.approx(0.54) and lift.at(10, state, "sit") == 0.6
+    assert lift.at(10, state, "own") == 0.6 and len(state["sources"]["sit"]["outcomes"]) == window
+    with pytest.raises(AgentError, match="start source"):
+        lift.record(state, [True], sources=["prone"])
+    for other, match in (("by_posture", "split one way"), ("own_starts", "drop lift_own_starts")):
+        with pytest.raises(AgentError, match=match):
+            LiftSchedule(0.6, 1000, on_success=0.5, by_source=True, **{other: True})
+
+
+def test_a_lift_by_source_gives_each_slot_its_source_share_in_training(tiny_presets, tmp_path, monkeypatch):
+    from sb3_contrib import CrossQ
+
+    from getup_bench.agents import sb3
+    from getup_bench.tasks import banks
+    from getup_bench.tasks.core import GetUpCore
+
+    monkeypatch.setattr(banks, "POSED_BANK_SIZE", 4)
+    presets = sb3.CrossQAgent.presets
+    lifted = dataclasses.replace(
+        presets["tiny"], lift_share=0.4, lift_end=10_000, lift_success=0.5, lift_by_source=True, crouch_start_share=0.5
+    )
+    monkeypatch.setitem(presets, "tiny-lift", lifted)
+    seen = []
+    real = GetUpCore.step
+
+    def record(self, a):
+        seen.append((np.copy(self.lift_share), np.asarray(banks.START_SOURCES)[self.start_source]))
+        return real(self, a)
+
+    monkeypatch.setattr(GetUpCore, "step", record)
+    # every step ends both episodes (and starts new ones), those from crouches standing
+    real_wait = sb3.SB3VecEnv.step_wait
+
+    def crouches_stand(self):
+        _, rew, dones, infos = real_wait(self)
+        source = np.asarray(banks.START_SOURCES)[self.env.core.start_source]
+        ended = [{"is_success": s == "crouch", "start_posture": "prone", "start_source": str(s)} for s in source]
+        obs = self.env.core.reset(np.arange(self.num_envs)).astype(np.float32)
+        return obs, rew, np.ones_like(dones), [{**info, **e} for info, e in zip(infos, ended, strict=True)]
+
+    monkeypatch.setattr(sb3.SB3VecEnv, "step_wait", crouches_stand)
+    get_agent("crossq").train(SPEC, 120, 0, tmp_path, preset="tiny-lift", progress=False, train_bank_size=32)
+    state = CrossQ.load(tmp_path / sb3.CHECKPOINT, device="cpu").getup_lift_state
+    levels = {g: state["sources"][g]["level"] for g in banks.START_SOURCES}
+    assert levels["own"] == levels["sit"] == 10 and levels["crouch"] < 10
+    kinds = set()
+    for k, (shares, source) in enumerate(seen):
+        kinds |= set(source)
+        assert np.all(shares[source != "crouch"] == 0.4), f"vec-step {k}"
+    assert kinds == {"own", "crouch"} and any(np.any(s < 0.4) for s, _ in seen)
 
 
 def test_a_lift_without_its_end_is_refused_before_training(tiny_presets, tmp_path):

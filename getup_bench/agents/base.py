@@ -30,7 +30,7 @@ import numpy as np
 
 from getup_bench._io import atomic_write_bytes, atomic_write_text
 from getup_bench.tasks import semantics as sem
-from getup_bench.tasks.banks import POSED, POSTURES
+from getup_bench.tasks.banks import POSED, POSTURES, START_SOURCES
 from getup_bench.tasks.spec import TaskSpec
 
 VMAX = 2 * math.pi  # rad/s: the action bound (uhg-spec §3)
@@ -297,10 +297,12 @@ class LiftSchedule:
     any case. With ``by_posture`` each start posture (:data:`~getup_bench.tasks.banks.POSTURES`)
     has a level of its own, lowered by its own episodes' outcomes over a window of
     :attr:`POSTURE_WINDOW`, so a way up found from one posture does not take the lift away from
-    the others. With ``own_starts`` the agent leaves out episodes that began from posed training
-    starts (crouches, seats), so their easier successes do not lower it. The levels and the
-    outcomes so far are :meth:`new_state`'s dict, which :meth:`record` updates and an agent keeps
-    with its checkpoint.
+    the others. ``by_source`` does the same per start source
+    (:data:`~getup_bench.tasks.banks.START_SOURCES`: the task's own starts, crouches, seats), so
+    the seats keep their lift until episodes from seats stand. With ``own_starts`` the agent
+    leaves out episodes that began from posed training starts (crouches, seats), so their easier
+    successes do not lower the one level. The levels and the outcomes so far are
+    :meth:`new_state`'s dict, which :meth:`record` updates and an agent keeps with its checkpoint.
     """
 
     share: float = 0.0
@@ -308,6 +310,7 @@ class LiftSchedule:
     on_success: float = 0.0
     by_posture: bool = False
     own_starts: bool = False
+    by_source: bool = False
 
     SUCCESS_WINDOW: ClassVar[int] = 40
     # smaller: each posture sees about a third to a half of the episodes, and all its levels
@@ -326,48 +329,76 @@ class LiftSchedule:
                 f"lift_success={self.on_success}: the training success that lowers the lift is a "
                 "fraction in [0, 1] (0: the linear schedule), e.g. --set lift_success=0.5"
             )
-        for name, on in (("lift_by_posture", self.by_posture), ("lift_own_starts", self.own_starts)):
+        options = (("lift_by_posture", self.by_posture), ("lift_own_starts", self.own_starts), ("lift_by_source", self.by_source))  # fmt: skip
+        for name, on in options:
             if on and not (self.share and self.on_success):
                 raise AgentError(
                     f"{name}=True shapes a success-driven lift: it needs lift_share, lift_end and "
                     "lift_success too, e.g. --set lift_share=0.6 --set lift_end=200000 --set lift_success=0.5"
                 )
+        if self.by_source and self.by_posture:
+            raise AgentError(
+                "lift_by_source=True and lift_by_posture=True: the lift is split one way, by start "
+                "source or by start posture; drop one"
+            )
+        if self.by_source and self.own_starts:
+            raise AgentError(
+                "lift_by_source=True and lift_own_starts=True: a lift by source gives the own starts "
+                "a level of their own already; drop lift_own_starts"
+            )
+
+    @property
+    def groups(self) -> tuple[str, ...] | None:
+        """The episode groups that have a level of their own (None: one level for all)."""
+        return POSTURES if self.by_posture else START_SOURCES if self.by_source else None
+
+    @property
+    def _key(self) -> str:
+        return "postures" if self.by_posture else "sources"
 
     def new_state(self) -> dict[str, Any]:
-        if self.by_posture:
-            return {"postures": {p: {"level": self.LEVELS, "outcomes": []} for p in POSTURES}}
+        if self.groups:
+            return {self._key: {g: {"level": self.LEVELS, "outcomes": []} for g in self.groups}}
         return {"level": self.LEVELS, "outcomes": []}
 
-    def at(self, transitions: int, state: dict[str, Any] | None = None, posture: str | None = None) -> float:
-        """The share now; with ``by_posture``, that of episodes starting in ``posture``."""
+    def of_group(self, state: dict[str, Any], group: str | None = None) -> dict[str, Any]:
+        """The level and the current window's outcomes: of ``group`` when split, else the one."""
+        return state[self._key][group] if self.groups else state
+
+    def at(self, transitions: int, state: dict[str, Any] | None = None, group: str | None = None) -> float:
+        """The share now; split by posture or source, that of episodes of ``group``."""
         if not self.share or transitions >= self.end:
             return 0.0
         if self.on_success:
             state = state or self.new_state()
-            level = state["postures"][posture]["level"] if self.by_posture else state["level"]
-            return self.share * level / self.LEVELS
+            return self.share * self.of_group(state, group)["level"] / self.LEVELS
         return self.share * (1.0 - transitions / self.end)
 
     def record(
-        self, state: dict[str, Any], successes: Iterable[bool], postures: Iterable[str | None] | None = None
+        self,
+        state: dict[str, Any],
+        successes: Iterable[bool],
+        postures: Iterable[str | None] | None = None,
+        sources: Iterable[str | None] | None = None,
     ) -> None:
-        """Add finished training episodes' outcomes (and, with ``by_posture``, their start
-        postures) to ``state``; lower a level when enough of its last window stood (the window
-        then starts afresh, at the new level)."""
+        """Add finished training episodes' outcomes (and, split by posture or source, their start
+        postures or sources) to ``state``; lower a level when enough of its last window stood
+        (the window then starts afresh, at the new level)."""
         if not self.on_success:
             return
-        if not self.by_posture:
+        if not self.groups:
             self._record(state, successes, self.SUCCESS_WINDOW)
             return
-        successes, postures = list(successes), list(postures or [])
-        if len(postures) != len(successes) or not set(postures) <= set(POSTURES):
+        what = "start posture" if self.by_posture else "start source"
+        successes, labels = list(successes), list((postures if self.by_posture else sources) or [])
+        if len(labels) != len(successes) or not set(labels) <= set(self.groups):
             raise AgentError(
-                f"a lift by posture needs each ended episode's start posture (one of {POSTURES}), "
-                f"got {postures!r} for {len(successes)} episode(s)"
+                f"a lift by {what} needs each ended episode's {what} (one of {self.groups}), "
+                f"got {labels!r} for {len(successes)} episode(s)"
             )
-        for p in POSTURES:
-            mine = [stood for stood, q in zip(successes, postures, strict=True) if q == p]
-            self._record(state["postures"][p], mine, self.POSTURE_WINDOW)
+        for g in self.groups:
+            mine = [stood for stood, q in zip(successes, labels, strict=True) if q == g]
+            self._record(self.of_group(state, g), mine, self.POSTURE_WINDOW)
 
     def _record(self, group: dict[str, Any], successes: Iterable[bool], window: int) -> None:
         outcomes = group["outcomes"]

@@ -51,7 +51,6 @@ from getup_bench.agents.base import (
 )
 from getup_bench.agents.colored_noise import ColoredNoiseCallback
 from getup_bench.eval.evaluate import TrainingStartCheck
-from getup_bench.tasks.banks import POSTURES
 from getup_bench.tasks.core import _to_np
 from getup_bench.tasks.envs import GetUpVectorEnv
 from getup_bench.tasks.spec import TaskSpec
@@ -91,7 +90,7 @@ class SB3VecEnv(VecEnv):
                 "time_to_stand": float(info["time_to_stand"][i]),
                 "robot": str(info["robot"][i]),
                 "start_posture": str(info["start_posture"][i]),
-                "start_posed": bool(info["start_posed"][i]),
+                "start_source": str(info["start_source"][i]),
             }
         return _to_np(obs).astype(np.float32), _to_np(rew).astype(np.float32), dones, infos
 
@@ -153,6 +152,9 @@ class OffPolicyPreset:
     # with lift_success: only episodes from the task's own training starts count, not those from
     # crouch or sitting starts (LiftSchedule.own_starts)
     lift_own_starts: bool = False
+    # with lift_success: one level per start source (own starts, crouches, seats), each lowered by
+    # the success of its own episodes (LiftSchedule.by_source)
+    lift_by_source: bool = False
     # model selection (as the paper's EvalCallback "best model"): every select_every transitions
     # and at the end, the deterministic policy from select_episodes fixed training starts per
     # training robot (TrainingStartCheck); the policy that stood from most of them is the seed's
@@ -171,7 +173,9 @@ class OffPolicyPreset:
             )
 
     def lift(self) -> LiftSchedule:
-        return LiftSchedule(self.lift_share, self.lift_end, self.lift_success, self.lift_by_posture, self.lift_own_starts)
+        return LiftSchedule(
+            self.lift_share, self.lift_end, self.lift_success, self.lift_by_posture, self.lift_own_starts, self.lift_by_source
+        )
 
     def kwargs(self) -> dict[str, Any]:
         return dict(
@@ -346,30 +350,37 @@ class LiftCallback(BaseCallback):
         infos, dones = self.locals["infos"], self.locals["dones"]
         ended = [infos[i] for i in np.flatnonzero(dones)]
         if self.schedule.own_starts:  # posed starts (crouches, seats) do not lower the lift
-            ended = [info for info in ended if not info.get("start_posed", False)]
+            ended = [info for info in ended if info.get("start_source", "own") == "own"]
         self.schedule.record(
             getattr(self.model, self.STATE),
             [info.get("is_success", False) for info in ended],
             [info.get("start_posture") for info in ended],
+            [info.get("start_source") for info in ended],
         )
         self._set()
         return True
 
+    def _groups_of_slots(self):
+        """Each slot's group index (posture or source of its episode's start)."""
+        return _to_np(self.core.start_posture if self.schedule.by_posture else self.core.start_source)
+
     def _set(self) -> None:
         state = getattr(self.model, self.STATE)
-        if self.schedule.by_posture:  # each slot's share by its episode's start posture
-            shares = [self.schedule.at(self.num_timesteps, state, p) for p in POSTURES]
-            self.core.lift_share = np.asarray(shares)[_to_np(self.core.start_posture)]
+        if groups := self.schedule.groups:  # each slot's share by its episode's group
+            shares = [self.schedule.at(self.num_timesteps, state, g) for g in groups]
+            self.core.lift_share = np.asarray(shares)[self._groups_of_slots()]
         else:
             self.core.lift_share = self.schedule.at(self.num_timesteps, state)
 
     def _on_rollout_end(self) -> None:
         state = getattr(self.model, self.STATE)
-        if self.schedule.by_posture:
-            for p in POSTURES:
-                self.logger.record(f"train/lift_share_{p}", self.schedule.at(self.num_timesteps, state, p))
-        else:
+        if not (groups := self.schedule.groups):
             self.logger.record("train/lift_share", self.core.lift_share)
+            return
+        for g in groups:
+            self.logger.record(f"train/lift_share_{g}", self.schedule.at(self.num_timesteps, state, g))
+            if outcomes := self.schedule.of_group(state, g)["outcomes"]:  # stood in the current window
+                self.logger.record(f"train/window_stood_{g}", float(np.mean(outcomes)))
 
 
 class SelectionCallback(BaseCallback):

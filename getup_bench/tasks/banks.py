@@ -75,9 +75,9 @@ class Bank:
     #: the content hash the file recorded when it was written (None: not read from a file, or an
     #: older file without one)
     recorded_hash: str | None = field(default=None, repr=False)
-    #: states [0, own) are the task's own, the rest posed training starts appended by
-    #: :func:`with_start_shares` (None: all the task's own)
-    own: int | None = field(default=None, repr=False)
+    #: per state, where it comes from: an index into :data:`START_SOURCES` (0: the task's own
+    #: bank; the others: posed training starts appended by :func:`with_start_shares`). None: all own.
+    sources: np.ndarray | None = field(default=None, repr=False)
 
     def __len__(self) -> int:
         return int(self.qpos.shape[0])
@@ -456,6 +456,11 @@ class PosedStarts:
     height: tuple[float, float]
     constants: tuple  # the constants ``pose`` draws from, for the cache fingerprint
 
+    @property
+    def source(self) -> str:
+        """The kind's name among :data:`START_SOURCES` (its generator without the version)."""
+        return self.generator.split("-")[0]
+
 
 def posed_bank(kind: PosedStarts, robot: Robot, size: int, seed: int, threads: int | None = None) -> Bank:
     """``size`` settled starts of ``kind`` for ``robot``, deterministic in robot, seed and size."""
@@ -512,6 +517,8 @@ CROUCH = PosedStarts(CROUCH_GENERATOR, "deep-crouch", "crouch_start_share", 1, _
 SIT = PosedStarts(SIT_GENERATOR, "sitting", "sit_start_share", 2, _sit_pose, SIT_PITCH_DEG, SIT_HEIGHT,
                   (SIT_HIP_RAD, SIT_KNEE_RAD, SIT_ANKLE_RAD, SIT_ELBOW_RAD, SIT_SHOULDER_RAD, SIT_BACK_RAD))  # fmt: skip
 POSED = {kind.generator: kind for kind in (CROUCH, SIT)}
+#: where a training start comes from: the task's own bank, or one of the posed kinds
+START_SOURCES = ("own", *(kind.source for kind in POSED.values()))
 
 
 def crouch_bank(robot: Robot, size: int, seed: int, threads: int | None = None) -> Bank:
@@ -559,18 +566,19 @@ def with_start_shares(robot: Robot, bank: Bank, shares: list[tuple[float, Bank]]
     total = sum(share for share, starts in shares if len(starts))
     if total >= 1.0:
         raise BankError(f"the posed start shares add up to {total:g}; together they must stay below 1")
-    qpos, ctrl, name = [bank.qpos], [bank.ctrl], bank.generator
+    own = np.zeros(len(bank), np.int64) if bank.sources is None else bank.sources
+    qpos, ctrl, sources, name = [bank.qpos], [bank.ctrl], [own], bank.generator
     for share, starts in shares:
         if share == 0.0 or len(starts) == 0:
             continue
         order = np.resize(np.arange(len(starts)), int(round(share / (1.0 - total) * len(bank))))
         qpos.append(starts.qpos[order])
         ctrl.append(starts.ctrl[order])
-        name += f"+{starts.generator.split('-')[0]}{share:g}"
+        sources.append(np.full(order.size, START_SOURCES.index(POSED[starts.generator].source)))
+        name += f"+{POSED[starts.generator].source}{share:g}"
     if len(qpos) == 1:
         return bank
-    own = len(bank) if bank.own is None else bank.own
-    return Bank(bank.robot, bank.model_hash, bank.split, bank.seed, name, np.concatenate(qpos), np.concatenate(ctrl), own=own)  # fmt: skip
+    return Bank(bank.robot, bank.model_hash, bank.split, bank.seed, name, np.concatenate(qpos), np.concatenate(ctrl), sources=np.concatenate(sources))  # fmt: skip
 
 
 POSTURES = ("prone", "supine", "side_or_other")

@@ -110,7 +110,10 @@ class GetUpCore:
         self.banks = banks
         self._bank_qpos = [backend.asarray(b.qpos, f64) for b in banks]
         self._bank_ctrl = [backend.asarray(b.ctrl, f64) for b in banks]
-        self._bank_own = [len(b) if b.own is None else b.own for b in banks]
+        self._bank_source = [
+            backend.asarray(np.zeros(len(b), np.int64) if b.sources is None else b.sources, xp.int64)
+            for b in banks
+        ]
         lo = np.stack([r.pitch_ctrlrange[:, 0] for r in self.robots])
         hi = np.stack([r.pitch_ctrlrange[:, 1] for r in self.robots])
         self._ctrl_lo, self._ctrl_hi = backend.asarray(lo, f64), backend.asarray(hi, f64)
@@ -140,9 +143,10 @@ class GetUpCore:
         self.pitch = zeros(n)
         #: The start posture of each slot's episode (index into tasks.banks.POSTURES).
         self.start_posture = self.steps * 0
-        #: Whether each slot's episode started from a posed training start (a crouch or seat that
-        #: :func:`~getup_bench.tasks.banks.with_start_shares` appended), not the task's own bank.
-        self.start_posed = self.steps < 0
+        #: Where each slot's episode started (index into tasks.banks.START_SOURCES): 0, the task's
+        #: own bank (or an explicit state); else the posed kind (crouch, seat) that
+        #: :func:`~getup_bench.tasks.banks.with_start_shares` appended.
+        self.start_source = self.steps * 0
         #: Training aid (off: 0): an upward force on the trunk of this share of the robot's weight,
         #: applied in every step whose trunk starts within LIFT_MAX_TILT_DEG of upright. One share
         #: for every slot, or an array of one per slot.
@@ -192,14 +196,14 @@ class GetUpCore:
             if qpos is not None:
                 q = be.asarray(np.stack([qpos[int(j)] for j in _to_np(sel)]), xp.float64)
                 c = be.asarray(np.stack([ctrl[int(j)] for j in _to_np(sel)]), xp.float64)
-                self.start_posed[rid] = False
+                self.start_source[rid] = 0
             else:
                 if bank_index is None:
                     idx = self.sampler.integers(self._bank_qpos[r].shape[0], (int(sel.shape[0]),))
                 else:
                     idx = be.asarray(bank_index, xp.int64)[sel]
                 q, c = self._bank_qpos[r][idx], self._bank_ctrl[r][idx]
-                self.start_posed[rid] = idx >= self._bank_own[r]
+                self.start_source[rid] = self._bank_source[r][idx]
             be.set_state(rid, r, q, c)
             if self.randomize:
                 be.set_model_fields(rid, r, self._sample_fields(r, int(sel.shape[0])))

@@ -21,7 +21,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from getup_bench.backends import make_backend
 from getup_bench.robots.robot import Robot
 from getup_bench.tasks import semantics as sem
-from getup_bench.tasks.banks import POSTURES, Bank, load_or_build
+from getup_bench.tasks.banks import POSTURES, START_SOURCES, Bank, load_or_build
 from getup_bench.tasks.core import GetUpCore, _to_np
 from getup_bench.tasks.registry import DEPRECATED, get_spec
 from getup_bench.tasks.spec import NO_RANDOMIZATION, DomainRandomization, TaskSpec
@@ -309,7 +309,7 @@ class GetUpEnv(gym.Env):
             info["time_to_stand"] = float(_to_np(res.time_to_stand)[0])
             info["unstable"] = bool(_to_np(res.unstable)[0])
             info["start_posture"] = POSTURES[int(_to_np(self.core.start_posture)[0])]
-            info["start_posed"] = bool(_to_np(self.core.start_posed)[0])
+            info["start_source"] = START_SOURCES[int(_to_np(self.core.start_source)[0])]
             self._started = False
         return _to_np(res.obs)[0], float(_to_np(res.reward)[0]), term, trunc, info
 
@@ -358,7 +358,8 @@ class GetUpVectorEnv(VectorEnv):
 
     ``infos`` holds per-env arrays: ``robot`` (the robot of the step's episode), and where an episode ended (mask
     ``_final_obs``): ``final_obs``, ``is_success``, ``time_to_stand``, ``unstable``, ``start_posture`` (its
-    start state's tasks.banks.POSTURES name), ``start_posed`` (it began from a posed training start).
+    start state's tasks.banks.POSTURES name), ``start_source`` (its tasks.banks.START_SOURCES name: the
+    task's own bank, or the kind of posed training start).
 
     Return types follow the backend: numpy arrays on ``backend="mujoco"``; on ``backend="warp"`` the
     observations, rewards, ``terminated`` and ``truncated`` are torch tensors on the env's device
@@ -449,8 +450,10 @@ class GetUpVectorEnv(VectorEnv):
             infos["_unstable"] = done_np
             infos["start_posture"] = np.where(done_np, self._start_postures(), "")
             infos["_start_posture"] = done_np
-            infos["start_posed"] = _to_np(self.core.start_posed).astype(bool) & done_np
-            infos["_start_posed"] = done_np
+            infos["start_source"] = np.where(
+                done_np, np.asarray(START_SOURCES)[_to_np(self.core.start_source)], ""
+            )
+            infos["_start_source"] = done_np
             ids = np.flatnonzero(done_np)
             fresh = self.core.reset(ids)
             obs = obs.clone() if hasattr(obs, "clone") else obs.copy()
