@@ -74,3 +74,16 @@ def test_sitting_starts_tell_the_seeds_that_stand_from_the_back_from_those_that_
     assert data["rows"]["prone_only"]["sigmaban"]["successes"] == 0  # 46 %: the prone way up only
     with pytest.raises(SystemExit):
         tool.main([*argv, "--crouches", "4", "a=b.onnx"])
+
+
+def test_the_lift_stands_a_seated_prone_only_seed_up(tool, tmp_path, capsys):
+    runs = Path(__file__).resolve().parents[1] / "docs/data/runs/GetUp-Sigmaban-v2/crossq-cpu+4d8138c2"
+    policy = f"prone_only={runs / 'seed-2/policy.onnx'}"  # 44 %: stays seated from every seat
+    for lift, stood in ((0.0, 0), (0.9, 4)):
+        out = tmp_path / f"lift{lift}.json"
+        assert tool.main(["--task", "GetUp-Sigmaban-v2", "--sits", "4", "--lift", str(lift), "--out", str(out), policy]) == 0
+        data = json.loads(out.read_text())
+        assert data["lift_share"] == lift and data["rows"]["prone_only"]["sigmaban"]["successes"] == stood
+    with pytest.raises(SystemExit):
+        tool.main(["--task", "GetUp-Sigmaban-v2", "--lift", "1.5", policy])
+    assert "--lift 1.5: give a share of the robot's weight in [0, 1]" in capsys.readouterr().err

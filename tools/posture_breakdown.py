@@ -7,7 +7,8 @@ how it ends (stood; half up: head 0.4-0.8 H, sitting or kneeling; low: head belo
 terminated). Prints a markdown table; ``--out`` keeps the counts as JSON. ``--crouches N`` runs
 the policies from N deep-crouch training starts (``banks.crouch_bank``, seed 0) of each evaluation
 robot instead: can the policy rise from a crouch? ``--sits N`` does the same from N sitting starts
-(``banks.sit_bank``).
+(``banks.sit_bank``). ``--lift S`` keeps the training lift on at S of the robot's weight: could
+the policy rise with that help?
 
     .venv/bin/python tools/posture_breakdown.py --task GetUp-Sigmaban-v2 s2=zoo:e9fecebd:s2
     .venv/bin/python tools/posture_breakdown.py --task GetUp-Sigmaban-v2 --crouches 200 s2=zoo:e9fecebd:s2
@@ -60,11 +61,14 @@ def main(argv: list[str] | None = None) -> int:
     posed = ap.add_mutually_exclusive_group()
     posed.add_argument("--crouches", type=int, default=0, metavar="N", help="start from N deep crouches instead")
     posed.add_argument("--sits", type=int, default=0, metavar="N", help="start from N sitting poses instead")
+    ap.add_argument("--lift", type=float, default=0.0, metavar="S", help="with the training lift at S of the weight")
     ap.add_argument("policies", nargs="+", metavar="LABEL=POLICY")
     args = ap.parse_args(argv)
     for flag, n in (("--crouches", args.crouches), ("--sits", args.sits)):
         if n < 0:
             ap.error(f"{flag} {n}: give a number of posed states >= 1, or 0 for the evaluation banks")
+    if not 0.0 <= args.lift <= 1.0:
+        ap.error(f"--lift {args.lift}: give a share of the robot's weight in [0, 1]")
     generator, size = (CROUCH_GENERATOR, args.crouches) if args.crouches else (SIT_GENERATOR, args.sits)
     torch.set_num_threads(1)
     try:  # every policy is loaded before the first evaluation, so a bad one fails at once
@@ -77,11 +81,15 @@ def main(argv: list[str] | None = None) -> int:
     if size:
         robots = task_robots(spec, "eval")
         banks = [load_or_build(robot, "train", 0, size, generator, progress=False) for robot in robots]
-    rows = {label: evaluate_policy(policy, spec, by_posture=True, banks=banks) for label, policy in policies.items()}
+    rows = {
+        label: evaluate_policy(policy, spec, by_posture=True, banks=banks, lift_share=args.lift)
+        for label, policy in policies.items()
+    }
     print("\n".join(table(rows)))
     if args.out:
         starts = f"{generator.split('-')[0]}_bank(seed=0, size={size})" if size else "evaluation banks"
-        atomic_write_json(args.out, {"task": args.task, "spec_hash": spec.hash, "starts": starts, "rows": rows})
+        out = {"task": args.task, "spec_hash": spec.hash, "starts": starts, "lift_share": args.lift, "rows": rows}
+        atomic_write_json(args.out, out)
     return 0
 
 

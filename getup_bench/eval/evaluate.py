@@ -82,12 +82,14 @@ def evaluate_policy(
     assets: str | None = None,
     by_posture: bool = False,
     banks: list | None = None,
+    lift_share: float = 0.0,
 ) -> dict[str, dict]:
     """Deterministic evaluation on the evaluation bank of each eval robot (100 states each in v0).
 
     Returns ``{robot: {success_rate, successes, episodes, time_to_stand_mean_s, bank_hash}}``;
     ``by_posture`` adds ``breakdown``: episodes per start posture and outcome (:func:`breakdown`).
-    ``banks`` (one per chosen robot) replaces the evaluation banks, for diagnostics only.
+    ``banks`` (one per chosen robot) replaces the evaluation banks, and ``lift_share`` turns the
+    training lift on (:attr:`~getup_bench.tasks.core.GetUpCore.lift_share`), for diagnostics only.
     """
     spec = resolve_spec(task, assets)
     all_robots = task_robots(spec, "eval")
@@ -101,6 +103,7 @@ def evaluate_policy(
         _, core = make_core(
             spec, n, split="eval", backend=backend, device=device, robots=[robot], banks=[bank], seed=0
         )
+        core.lift_share = lift_share
         try:
             ep = run_episodes(core, policy, np.arange(n))
         finally:
