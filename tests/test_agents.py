@@ -18,7 +18,7 @@ from getup_bench.agents import AgentError, get_agent
 from getup_bench.agents.baselines import OnnxPolicy, RandomPolicy, ZeroPolicy
 from getup_bench.agents.run import RunConfig, RunError, parse_seeds, run
 from getup_bench.cli import main
-from getup_bench.results import load_result
+from getup_bench.results import current_git_commit, load_result
 from getup_bench.tasks import get_spec
 from getup_bench.tasks import semantics as sem
 
@@ -1202,9 +1202,14 @@ def test_run_result_holds_every_finished_seed_and_recovers_from_kills(tiny_prese
     assert main([*argv, "--seeds", "2"]) == 0
     for name in ("policy.onnx", "policy.zip", "eval.json", "train.json"):
         (root / "seed-2" / name).unlink()
-    (root / "seed-2" / "training.json").write_text("{}")  # the marker a killed attempt leaves
+    (root / "seed-2" / "training.json").write_text('{"git_commits": ["' + "a" * 40 + '"]}')  # a killed attempt's marker
     assert main([*argv, "--seeds", "2"]) == 0
-    assert json.loads((root / "seed-2" / "train.json").read_text())["train_wall_time_s"] is None
+    record = json.loads((root / "seed-2" / "train.json").read_text())
+    assert record["train_wall_time_s"] is None
+    # every commit that trained a part of the seed: the killed attempt's, then this one's
+    here = current_git_commit() or "unknown"
+    assert record["git_commits"] == ["a" * 40, here]
+    assert json.loads((root / "seed-0" / "train.json").read_text())["git_commits"] == [here]
     assert not (root / "seed-2" / "training.json").exists()
     # a damaged eval.json is named, with the fix
     (root / "seed-0" / "eval.json").write_text('{"seed": 0')

@@ -6,7 +6,8 @@ Layout (results, policies, checkpoints and records are written atomically; logs 
         run.json              settings of the run (a restart with other settings is refused)
         result.json           the result (getup_bench.results schema), rewritten after every seed
         seed-<k>/             checkpoints, tensorboard logs, policy.<ext>, policy.onnx,
-                              train.json (steps, wall time), eval.json (per-robot evaluation)
+                              train.json (steps, wall time, the commits that trained it),
+                              eval.json (per-robot evaluation)
 
 A seed is finished when its ``eval.json`` exists; a restarted run skips finished seeds, reuses a
 trained ``policy.*`` that was not yet evaluated, and resumes training from the latest checkpoint.
@@ -29,7 +30,7 @@ from typing import Any
 from getup_bench._io import atomic_write_json, holding, locked
 from getup_bench.agents.base import Agent, AgentError, Policy, get_agent
 from getup_bench.eval.evaluate import evaluate_policy
-from getup_bench.results import add_seed, bank_hashes, finalize, new_result, write_result
+from getup_bench.results import add_seed, bank_hashes, current_git_commit, finalize, new_result, write_result
 from getup_bench.tasks.registry import get_spec
 from getup_bench.tasks.spec import TaskSpec
 
@@ -166,6 +167,15 @@ def _has_trained(root: Path) -> bool:
     return any(next(sd.glob(g), None) for sd in root.glob("seed-*") for g in _TRAINED_GLOBS)
 
 
+def _attempt_commits(attempt: Path) -> list[str]:
+    """The commits an interrupted attempt recorded (none from a damaged or older record)."""
+    try:
+        commits = json.loads(attempt.read_text()).get("git_commits", [])
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
+        return []
+    return [c for c in commits if isinstance(c, str)] if isinstance(commits, list) else []
+
+
 def read_record(path: Path, fix: str) -> dict:
     """A JSON record of the run folder, or a RunError naming the file and ``fix``."""
     try:
@@ -240,8 +250,11 @@ def train_seed(
     # records None rather than only its last part. An extension adds the earlier training's.
     attempt = sd / _STARTED
     interrupted = attempt.exists()
-    atomic_write_json(attempt, {"started": time.time(), "steps_budget": steps})
     earlier = _earlier_training(sd, steps)
+    # every commit that trained a part of this seed (a resume or an extension may be another's)
+    before = [*(earlier or {}).get("git_commits", []), *(_attempt_commits(attempt) if interrupted else [])]
+    commits = list(dict.fromkeys([*before, current_git_commit() or "unknown"]))
+    atomic_write_json(attempt, {"started": time.time(), "steps_budget": steps, "git_commits": commits})
     t0 = time.time()
     try:
         policy = agent.train(
@@ -272,6 +285,7 @@ def train_seed(
         "env_steps": policy.env_steps if policy.env_steps is not None else steps,
         "steps_budget": steps,
         "train_wall_time_s": wall,
+        "git_commits": commits,
     }
     if policy.selection is not None:
         record["selection"] = policy.selection
