@@ -1239,3 +1239,40 @@ def test_run_refuses_bad_devices_and_outputs_before_writing_anything(tiny_preset
     assert "holds a run with other settings" in capsys.readouterr().err
     assert main([*argv, "--out", str(tmp_path / "o"), "--seeds", "0-1000000000"]) == 2
     assert "at most 1000 seeds" in capsys.readouterr().err
+
+
+def test_two_pass_batch_renorm_matches_sb3_contrib_and_is_what_crossq_trains_with(tiny_presets, tmp_path):
+    import copy
+
+    import torch
+    from sb3_contrib.common.torch_layers import BatchRenorm1d
+
+    from getup_bench.agents.batch_renorm import (
+        TwoPassBatchRenorm1d,
+        batch_variance,
+        use_two_pass_batch_renorm,
+    )
+
+    torch.manual_seed(0)
+    x = torch.randn(512, 64) * 3 + 1
+    torch.testing.assert_close(batch_variance(x), x.var(dim=0))
+    shipped = torch.nn.Sequential(BatchRenorm1d(64, momentum=0.01, warmup_steps=2), torch.nn.Linear(64, 4))
+    two_pass = copy.deepcopy(shipped)
+    assert use_two_pass_batch_renorm(two_pass) == 1 and type(two_pass[0]) is TwoPassBatchRenorm1d
+    for step in range(5):  # warm-up, then the renormalized statistics
+        xs = [(torch.randn(256, 64) * 2 - 1).requires_grad_() for _ in range(2)]
+        xs[1] = xs[0].detach().clone().requires_grad_()
+        outs = [net(v) for net, v in zip((shipped, two_pass), xs, strict=True)]
+        for out in outs:
+            out.square().sum().backward()
+        torch.testing.assert_close(outs[1], outs[0], rtol=1e-5, atol=1e-5, msg=f"step {step}")
+        torch.testing.assert_close(xs[1].grad, xs[0].grad, rtol=1e-5, atol=1e-5)
+        torch.testing.assert_close(two_pass[0].ra_var, shipped[0].ra_var)
+    shipped.eval(), two_pass.eval()
+    torch.testing.assert_close(two_pass(x), shipped(x))
+
+    policy = get_agent("crossq").train(SPEC, 120, 0, tmp_path, preset="tiny", progress=False, train_bank_size=32)
+    layers = [m for m in policy.model.policy.modules() if isinstance(m, BatchRenorm1d)]
+    assert layers and all(type(m) is TwoPassBatchRenorm1d for m in layers)
+    loaded = get_agent("crossq").policy_class.load(tmp_path / "checkpoint.zip")
+    assert all(type(m) is TwoPassBatchRenorm1d for m in loaded.model.policy.modules() if isinstance(m, BatchRenorm1d))

@@ -31,7 +31,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 import torch
-from sb3_contrib import TQC, CrossQ
+from sb3_contrib import TQC
 from stable_baselines3 import SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
@@ -49,6 +49,7 @@ from getup_bench.agents.base import (
     training_starts,
     trusted,
 )
+from getup_bench.agents.batch_renorm import TwoPassCrossQ
 from getup_bench.agents.colored_noise import ColoredNoiseCallback
 from getup_bench.eval.evaluate import TrainingStartCheck
 from getup_bench.tasks.core import _to_np
@@ -278,7 +279,7 @@ class SB3Policy(Policy):
 
 
 class CrossQPolicy(SB3Policy):
-    algo = CrossQ
+    algo = TwoPassCrossQ
 
 
 class SACPolicy(SB3Policy):
@@ -556,7 +557,7 @@ class CrossQAgent(SB3Agent):
     """CrossQ (sb3-contrib): the paper's algorithm (uhg-spec §12)."""
 
     name = "crossq"
-    algo = CrossQ
+    algo = TwoPassCrossQ  # sb3-contrib's CrossQ, its BatchRenorm's batch variance faster on CPU
     policy_class = CrossQPolicy
     default_preset = "paper"
     presets: ClassVar[dict[str, Any]] = {
