@@ -456,7 +456,7 @@ def test_a_lift_by_source_lowers_each_start_source_on_its_own_episodes():
     lift = LiftSchedule(0.6, 1000, on_success=0.5, by_source=True)
     window = LiftSchedule.POSTURE_WINDOW
     state = lift.new_state()
-    assert lift.groups == ("own", "crouch", "sit")
+    assert lift.groups == ("own", "crouch", "sit", "squat")
     # crouches stand, seats do not: only the crouches' lift goes down
     lift.record(state, [True, False] * window, sources=["crouch", "sit"] * window)
     assert lift.at(10, state, "crouch") == pytest.approx(0.54) and lift.at(10, state, "sit") == 0.6

@@ -178,6 +178,24 @@ def test_sitting_starts_are_settled_seats_and_share_the_training_starts_with_cro
         B.with_start_shares(robot, bank, [(0.5, crouches), (0.5, sits)])
 
 
+def test_leaning_back_squats_have_the_hips_off_the_floor_behind_upright_and_above_a_seat():
+    robot = robot_lib.builtin("sigmaban")
+    squats = B.squat_bank(robot, 8, seed=0, threads=2)
+    assert len(squats) == 8 and squats.generator == B.SQUAT_GENERATOR
+    assert squats.hash == B.squat_bank(robot, 8, seed=0, threads=1).hash  # deterministic
+    pitch, height = B.start_poses(robot, squats)
+    assert (np.deg2rad(B.SQUAT_PITCH_DEG[0]) < pitch).all() and (pitch < 0).all()  # all leaning back
+    rel = height / robot.nominal_head_height
+    assert ((B.SQUAT_HEIGHT[0] <= rel) & (rel < B.SQUAT_HEIGHT[1])).all()
+    sits = B.sit_bank(robot, 8, seed=0, threads=2)
+    assert np.median(squats.qpos[:, 2]) > np.median(sits.qpos[:, 2]) + 0.03  # the trunk well above a seat's
+    assert B.posed_fingerprint(B.SQUAT_GENERATOR) not in {B.posed_fingerprint(g) for g in (B.CROUCH_GENERATOR, B.SIT_GENERATOR)}
+    bank = B.load_or_build(robot, "train", 0, 32, B.TRAIN_GENERATOR)
+    mixed = B.with_start_shares(robot, bank, [(0.2, B.crouch_bank(robot, 4, seed=0, threads=2)), (0.2, squats)])
+    assert mixed.generator.endswith("+crouch0.2+squat0.2")
+    assert set(np.asarray(B.START_SOURCES)[mixed.sources]) == {"own", "crouch", "squat"}
+
+
 def test_training_crouches_are_built_once_into_the_cache_and_checked_when_loaded(monkeypatch, tmp_path):
     monkeypatch.setenv("GETUP_BENCH_CACHE", str(tmp_path))  # the file is tampered with below
     robot = robot_lib.builtin("sigmaban")

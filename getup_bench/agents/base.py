@@ -428,12 +428,13 @@ def training_starts(
     standing_share: float = 0.0,
     crouch_share: float = 0.0,
     sit_share: float = 0.0,
+    squat_share: float = 0.0,
 ) -> dict[str, Any]:
     """``make_core`` keywords for the training start states: the task's training banks, with the
     near-standing share (:func:`~getup_bench.tasks.banks.with_standing_share`) and the shares of
-    deep crouches and sitting poses (:func:`~getup_bench.tasks.banks.training_posed`, the same
-    states for every seed) asked for. Evaluation and the training-start check never see them."""
-    if not (standing_share or crouch_share or sit_share):
+    deep crouches, sitting poses and leaning-back squats (:func:`~getup_bench.tasks.banks.training_posed`,
+    the same states for every seed) asked for. Evaluation and the training-start check never see them."""
+    if not (standing_share or crouch_share or sit_share or squat_share):
         return {"train_bank_size": train_bank_size}
     from getup_bench.tasks import banks as B
     from getup_bench.tasks.envs import task_banks, task_robots
@@ -442,7 +443,8 @@ def training_starts(
     banks = task_banks(spec, robots, "train", train_size=train_bank_size)
     if standing_share:
         banks = [B.with_standing_share(r, b, standing_share) for r, b in zip(robots, banks, strict=True)]
-    posed = [(share, generator) for share, generator in ((crouch_share, B.CROUCH_GENERATOR), (sit_share, B.SIT_GENERATOR)) if share]
+    shares = ((crouch_share, B.CROUCH_GENERATOR), (sit_share, B.SIT_GENERATOR), (squat_share, B.SQUAT_GENERATOR))
+    posed = [(share, generator) for share, generator in shares if share]
     if posed:
         banks = [
             B.with_start_shares(r, b, [(share, B.training_posed(r, generator)) for share, generator in posed])

@@ -81,10 +81,11 @@ class FastSACPreset:
     # share of training starts drawn from settled deep crouches (agents.base.training_starts)
     crouch_start_share: float = 0.0
     sit_start_share: float = 0.0  # of settled sitting poses (agents.base.training_starts)
+    squat_start_share: float = 0.0  # of settled leaning-back squats (agents.base.training_starts)
 
     def check(self) -> None:
         LiftSchedule(self.lift_share, self.lift_end)
-        check_start_shares(self, "crouch_start_share", "sit_start_share")
+        check_start_shares(self, "crouch_start_share", "sit_start_share", "squat_start_share")
         if self.critic not in ("sac", "crossq"):
             raise AgentError(f"fastsac critic must be 'sac' or 'crossq', got {self.critic!r}")
         if self.buffer_steps < 2 or self.batch_size < 2:
@@ -343,7 +344,7 @@ class FastSACAgent(Agent):
         n = num_envs or p.num_envs
         torch.manual_seed(seed)
         _, core = make_core(spec, n, backend=backend, device=None if backend == "mujoco" else device,
-                            seed=seed, **training_starts(spec, train_bank_size, crouch_share=p.crouch_start_share, sit_share=p.sit_start_share))  # fmt: skip
+                            seed=seed, **training_starts(spec, train_bank_size, crouch_share=p.crouch_start_share, sit_share=p.sit_start_share, squat_share=p.squat_start_share))  # fmt: skip
         on_device = core.xp.__name__.endswith("torch")
         dev = torch.device(core.backend.device if on_device else "cpu")
         tensor = lambda x: (x if isinstance(x, torch.Tensor) else torch.from_numpy(np.asarray(x))).to(dev, torch.float32)  # noqa: E731

@@ -163,6 +163,7 @@ class PPOPreset:
     # share of training starts drawn from settled deep crouches (agents.base.training_starts)
     crouch_start_share: float = 0.0
     sit_start_share: float = 0.0  # of settled sitting poses (agents.base.training_starts)
+    squat_start_share: float = 0.0  # of settled leaning-back squats (agents.base.training_starts)
     action_convention: str = field(default="2*pi*clip(raw,-1,1)", compare=False)
 
     def actor_cfg(self) -> dict[str, Any]:
@@ -345,7 +346,7 @@ class PPOAgent(Agent):
         started = time.monotonic()
         p = self.preset(preset)
         lift = LiftSchedule(p.lift_share, p.lift_end)
-        check_start_shares(p, "crouch_start_share", "sit_start_share")
+        check_start_shares(p, "crouch_start_share", "sit_start_share", "squat_start_share")
         backend, device = self.backend_and_device(p, backend, device)
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
@@ -359,7 +360,7 @@ class PPOAgent(Agent):
             backend=backend,
             device=None if backend == "mujoco" else device,
             seed=seed,
-            **training_starts(spec, train_bank_size, crouch_share=p.crouch_start_share, sit_share=p.sit_start_share),
+            **training_starts(spec, train_bank_size, crouch_share=p.crouch_start_share, sit_share=p.sit_start_share, squat_share=p.squat_start_share),
         )
         env = RslRlVecEnv(core, spec.id, reward_scale=p.reward_scale, lift=lift)
         # rsl-rl prints a block per iteration: it goes to rsl_rl.log, the progress bar to stderr

@@ -137,6 +137,8 @@ class OffPolicyPreset:
     crouch_start_share: float = 0.0
     # share of training starts drawn from settled sitting poses (banks.sit_bank, as the crouches)
     sit_start_share: float = 0.0
+    # share of training starts drawn from settled leaning-back squats (banks.squat_bank)
+    squat_start_share: float = 0.0
     # exploration noise with power spectrum 1/f**beta along each episode (0: SB3's white noise,
     # 1: pink; agents/colored_noise.py)
     exploration_noise_beta: float = 0.0
@@ -165,7 +167,7 @@ class OffPolicyPreset:
 
     def __post_init__(self) -> None:
         self.lift()  # refuses a lift without its end
-        check_start_shares(self, "standing_start_share", "crouch_start_share", "sit_start_share")
+        check_start_shares(self, "standing_start_share", "crouch_start_share", "sit_start_share", "squat_start_share")
         if self.select_every < 0 or self.select_episodes < 1:
             raise AgentError(
                 f"select_every={self.select_every}, select_episodes={self.select_episodes}: the "
@@ -480,7 +482,7 @@ class SB3Agent(Agent):
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         n = num_envs or p.num_envs
-        env = GetUpVectorEnv(spec, num_envs=n, seed=seed, **training_starts(spec, train_bank_size, p.standing_start_share, p.crouch_start_share, p.sit_start_share))
+        env = GetUpVectorEnv(spec, num_envs=n, seed=seed, **training_starts(spec, train_bank_size, p.standing_start_share, p.crouch_start_share, p.sit_start_share, p.squat_start_share))
         venv = VecMonitor(SB3VecEnv(env))
         torch_device = device or "cpu"
         ckpt = out / CHECKPOINT

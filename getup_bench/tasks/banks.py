@@ -403,6 +403,21 @@ SIT_BACK_RAD = (-0.9, 0.5)
 SIT_PITCH_DEG = (-60.0, 20.0)
 SIT_HEIGHT = (0.3, 0.8)
 SIT_GENERATOR = "sit-v1"
+#: Leaning-back squats (``squat_bank``): hip flexion ~ U[SQUAT_HIP_RAD], knee bend ~
+#: U[SQUAT_KNEE_RAD] (feet under the hips), ankle ~ U[SQUAT_ANKLE_RAD], arms back (shoulder ~
+#: U[SQUAT_SHOULDER_RAD], elbow ~ U[SQUAT_ELBOW_RAD]), the trunk tilted back by ~ U[SQUAT_BACK_RAD];
+#: settled 2 s like the others. Kept are the states with the trunk pitch in SQUAT_PITCH_DEG and the
+#: head in SQUAT_HEIGHT of its standing height: the hips off the floor over the feet, the trunk
+#: behind them, the state a rise from sitting passes through.
+SQUAT_HIP_RAD = (1.1, 1.6)
+SQUAT_KNEE_RAD = (1.6, 2.4)
+SQUAT_ANKLE_RAD = (-0.5, 0.3)
+SQUAT_ELBOW_RAD = (-1.2, 0.0)
+SQUAT_SHOULDER_RAD = (0.6, 1.6)
+SQUAT_BACK_RAD = (-0.5, 0.0)
+SQUAT_PITCH_DEG = (-60.0, 10.0)
+SQUAT_HEIGHT = (0.45, 0.9)
+SQUAT_GENERATOR = "squat-v1"
 POSED_BANK_SIZE = 512  # per robot and kind, for training starts
 
 
@@ -437,6 +452,16 @@ def _sit_pose(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]
     elbow = rng.uniform(*SIT_ELBOW_RAD, size=n)
     shoulder = rng.uniform(-SIT_SHOULDER_RAD, SIT_SHOULDER_RAD, size=n)
     back = rng.uniform(*SIT_BACK_RAD, size=n)
+    return np.stack([elbow, shoulder, -hip, knee, ankle], axis=1), back
+
+
+def _squat_pose(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+    hip = rng.uniform(*SQUAT_HIP_RAD, size=n)
+    knee = rng.uniform(*SQUAT_KNEE_RAD, size=n)
+    ankle = rng.uniform(*SQUAT_ANKLE_RAD, size=n)
+    elbow = rng.uniform(*SQUAT_ELBOW_RAD, size=n)
+    shoulder = rng.uniform(*SQUAT_SHOULDER_RAD, size=n)
+    back = rng.uniform(*SQUAT_BACK_RAD, size=n)
     return np.stack([elbow, shoulder, -hip, knee, ankle], axis=1), back
 
 
@@ -516,7 +541,9 @@ CROUCH = PosedStarts(CROUCH_GENERATOR, "deep-crouch", "crouch_start_share", 1, _
                      (DEEP_CROUCH_RAD, CROUCH_LEAN_RAD, CROUCH_ARM_RAD))  # fmt: skip
 SIT = PosedStarts(SIT_GENERATOR, "sitting", "sit_start_share", 2, _sit_pose, SIT_PITCH_DEG, SIT_HEIGHT,
                   (SIT_HIP_RAD, SIT_KNEE_RAD, SIT_ANKLE_RAD, SIT_ELBOW_RAD, SIT_SHOULDER_RAD, SIT_BACK_RAD))  # fmt: skip
-POSED = {kind.generator: kind for kind in (CROUCH, SIT)}
+SQUAT = PosedStarts(SQUAT_GENERATOR, "leaning-back squat", "squat_start_share", 3, _squat_pose, SQUAT_PITCH_DEG, SQUAT_HEIGHT,
+                    (SQUAT_HIP_RAD, SQUAT_KNEE_RAD, SQUAT_ANKLE_RAD, SQUAT_ELBOW_RAD, SQUAT_SHOULDER_RAD, SQUAT_BACK_RAD))  # fmt: skip
+POSED = {kind.generator: kind for kind in (CROUCH, SIT, SQUAT)}
 #: where a training start comes from: the task's own bank, or one of the posed kinds
 START_SOURCES = ("own", *(kind.source for kind in POSED.values()))
 
@@ -532,6 +559,12 @@ def sit_bank(robot: Robot, size: int, seed: int, threads: int | None = None) -> 
     """``size`` settled sitting poses of ``robot`` (see :data:`SIT_HIP_RAD`): the middle of a get-up
     from the back (sat up, feet not yet under the body)."""
     return posed_bank(SIT, robot, size, seed, threads)
+
+
+def squat_bank(robot: Robot, size: int, seed: int, threads: int | None = None) -> Bank:
+    """``size`` settled leaning-back squats of ``robot`` (see :data:`SQUAT_HIP_RAD`): a rise from
+    sitting past its hardest part (feet under the body, hips up), the trunk still behind the feet."""
+    return posed_bank(SQUAT, robot, size, seed, threads)
 
 
 @functools.cache
