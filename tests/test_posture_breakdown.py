@@ -87,3 +87,14 @@ def test_the_lift_stands_a_seated_prone_only_seed_up(tool, tmp_path, capsys):
     with pytest.raises(SystemExit):
         tool.main(["--task", "GetUp-Sigmaban-v2", "--lift", "1.5", policy])
     assert "--lift 1.5: give a share of the robot's weight in [0, 1]" in capsys.readouterr().err
+
+
+def test_leaning_back_squats_tell_the_seeds_that_rise_from_a_seat_from_those_that_sit_back(tool, tmp_path):
+    runs = Path(__file__).resolve().parents[1] / "docs/data/runs/GetUp-Sigmaban-v2/crossq-cpu+4d8138c2"
+    out = tmp_path / "counts.json"
+    argv = ["--task", "GetUp-Sigmaban-v2", "--squats", "4", "--out", str(out)]
+    assert tool.main([*argv, f"riser={runs / 'seed-1/policy.onnx'}", f"prone_only={runs / 'seed-2/policy.onnx'}"]) == 0
+    data = json.loads(out.read_text())
+    assert data["starts"] == "squat_bank(seed=0, size=4)"
+    assert data["rows"]["riser"]["sigmaban"]["successes"] == 4
+    assert data["rows"]["prone_only"]["sigmaban"]["successes"] == 0  # even with its feet under it

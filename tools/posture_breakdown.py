@@ -7,8 +7,8 @@ how it ends (stood; half up: head 0.4-0.8 H, sitting or kneeling; low: head belo
 terminated). Prints a markdown table; ``--out`` keeps the counts as JSON. ``--crouches N`` runs
 the policies from N deep-crouch training starts (``banks.crouch_bank``, seed 0) of each evaluation
 robot instead: can the policy rise from a crouch? ``--sits N`` does the same from N sitting starts
-(``banks.sit_bank``). ``--lift S`` keeps the training lift on at S of the robot's weight: could
-the policy rise with that help?
+(``banks.sit_bank``), ``--squats N`` from leaning-back squats (``banks.squat_bank``). ``--lift S``
+keeps the training lift on at S of the robot's weight: could the policy rise with that help?
 
     .venv/bin/python tools/posture_breakdown.py --task GetUp-Sigmaban-v2 s2=zoo:e9fecebd:s2
     .venv/bin/python tools/posture_breakdown.py --task GetUp-Sigmaban-v2 --crouches 200 s2=zoo:e9fecebd:s2
@@ -27,7 +27,7 @@ from getup_bench.agents.baselines import OnnxPolicy
 from getup_bench.eval.evaluate import OUTCOMES, evaluate_policy
 from getup_bench.leaderboard import zoo
 from getup_bench.leaderboard.store import LeaderboardError
-from getup_bench.tasks.banks import CROUCH_GENERATOR, POSTURES, SIT_GENERATOR, load_or_build
+from getup_bench.tasks.banks import CROUCH_GENERATOR, POSTURES, SIT_GENERATOR, SQUAT_GENERATOR, load_or_build
 from getup_bench.tasks.envs import task_robots
 from getup_bench.tasks.registry import UnknownTaskError, get_spec
 
@@ -61,15 +61,17 @@ def main(argv: list[str] | None = None) -> int:
     posed = ap.add_mutually_exclusive_group()
     posed.add_argument("--crouches", type=int, default=0, metavar="N", help="start from N deep crouches instead")
     posed.add_argument("--sits", type=int, default=0, metavar="N", help="start from N sitting poses instead")
+    posed.add_argument("--squats", type=int, default=0, metavar="N", help="start from N leaning-back squats instead")
     ap.add_argument("--lift", type=float, default=0.0, metavar="S", help="with the training lift at S of the weight")
     ap.add_argument("policies", nargs="+", metavar="LABEL=POLICY")
     args = ap.parse_args(argv)
-    for flag, n in (("--crouches", args.crouches), ("--sits", args.sits)):
+    kinds = (("--crouches", args.crouches, CROUCH_GENERATOR), ("--sits", args.sits, SIT_GENERATOR), ("--squats", args.squats, SQUAT_GENERATOR))  # fmt: skip
+    for flag, n, _ in kinds:
         if n < 0:
             ap.error(f"{flag} {n}: give a number of posed states >= 1, or 0 for the evaluation banks")
     if not 0.0 <= args.lift <= 1.0:
         ap.error(f"--lift {args.lift}: give a share of the robot's weight in [0, 1]")
-    generator, size = (CROUCH_GENERATOR, args.crouches) if args.crouches else (SIT_GENERATOR, args.sits)
+    generator, size = next(((g, n) for _, n, g in kinds if n), (SIT_GENERATOR, 0))
     torch.set_num_threads(1)
     try:  # every policy is loaded before the first evaluation, so a bad one fails at once
         spec = get_spec(args.task)
