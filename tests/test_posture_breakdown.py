@@ -63,15 +63,21 @@ def test_crouch_starts_tell_a_policy_that_rises_from_one_that_does_not(tool, tmp
     assert "--crouches -3: give a number of posed states >= 1" in capsys.readouterr().err
 
 
-def test_sitting_starts_tell_the_seeds_that_stand_from_the_back_from_those_that_stay_seated(tool, tmp_path):
-    runs = Path(__file__).resolve().parents[1] / "docs/data/runs/GetUp-Sigmaban-v2/crossq-cpu+62d9762b"
+# a seed that stands from supine starts rises from seats and from leaning-back squats; a prone-only
+# seed (about 45 % held-out: the prone way up only) from neither, even with its feet under it
+@pytest.mark.parametrize(
+    "flag, run, riser, prone_only",
+    [("--sits", "crossq-cpu+62d9762b", 1, 4), ("--squats", "crossq-cpu+4d8138c2", 1, 2)],
+)
+def test_posed_starts_tell_the_seeds_that_stand_from_the_back_from_the_prone_only_ones(tool, tmp_path, flag, run, riser, prone_only):
+    runs = Path(__file__).resolve().parents[1] / "docs/data/runs/GetUp-Sigmaban-v2" / run
     out = tmp_path / "counts.json"
-    argv = ["--task", "GetUp-Sigmaban-v2", "--sits", "4", "--out", str(out)]
-    assert tool.main([*argv, f"all={runs / 'seed-1/policy.onnx'}", f"prone_only={runs / 'seed-4/policy.onnx'}"]) == 0
+    argv = ["--task", "GetUp-Sigmaban-v2", flag, "4", "--out", str(out)]
+    assert tool.main([*argv, f"riser={runs / f'seed-{riser}/policy.onnx'}", f"prone_only={runs / f'seed-{prone_only}/policy.onnx'}"]) == 0
     data = json.loads(out.read_text())
-    assert data["starts"] == "sit_bank(seed=0, size=4)"
-    assert data["rows"]["all"]["sigmaban"]["successes"] == 4  # 100 % held-out, supine included
-    assert data["rows"]["prone_only"]["sigmaban"]["successes"] == 0  # 46 %: the prone way up only
+    assert data["starts"] == {"--sits": "sit", "--squats": "squat"}[flag] + "_bank(seed=0, size=4)"
+    assert data["rows"]["riser"]["sigmaban"]["successes"] == 4
+    assert data["rows"]["prone_only"]["sigmaban"]["successes"] == 0
     with pytest.raises(SystemExit):
         tool.main([*argv, "--crouches", "4", "a=b.onnx"])
 
@@ -87,14 +93,3 @@ def test_the_lift_stands_a_seated_prone_only_seed_up(tool, tmp_path, capsys):
     with pytest.raises(SystemExit):
         tool.main(["--task", "GetUp-Sigmaban-v2", "--lift", "1.5", policy])
     assert "--lift 1.5: give a share of the robot's weight in [0, 1]" in capsys.readouterr().err
-
-
-def test_leaning_back_squats_tell_the_seeds_that_rise_from_a_seat_from_those_that_sit_back(tool, tmp_path):
-    runs = Path(__file__).resolve().parents[1] / "docs/data/runs/GetUp-Sigmaban-v2/crossq-cpu+4d8138c2"
-    out = tmp_path / "counts.json"
-    argv = ["--task", "GetUp-Sigmaban-v2", "--squats", "4", "--out", str(out)]
-    assert tool.main([*argv, f"riser={runs / 'seed-1/policy.onnx'}", f"prone_only={runs / 'seed-2/policy.onnx'}"]) == 0
-    data = json.loads(out.read_text())
-    assert data["starts"] == "squat_bank(seed=0, size=4)"
-    assert data["rows"]["riser"]["sigmaban"]["successes"] == 4
-    assert data["rows"]["prone_only"]["sigmaban"]["successes"] == 0  # even with its feet under it
