@@ -418,7 +418,7 @@ def check_start_shares(preset: Any, *names: str) -> None:
             raise AgentError(f"{name}={share}: a share of the training starts is in [0, 1), e.g. --set {name}=0.2")
     posed = [name for name in names if name in {kind.option for kind in POSED.values()}]
     if sum(getattr(preset, name) for name in posed) >= 1.0:
-        shown = ", ".join(f"{name}={getattr(preset, name)}" for name in posed)
+        shown = ", ".join(f"{name}={getattr(preset, name)}" for name in posed if getattr(preset, name))
         raise AgentError(f"{shown}: these shares of the training starts must add up to less than 1")
 
 
