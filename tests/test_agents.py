@@ -421,7 +421,7 @@ def test_episodes_from_posed_starts_are_marked_and_can_be_left_out_of_the_lift(t
     from getup_bench.tasks.envs import GetUpVectorEnv
 
     monkeypatch.setattr(banks, "POSED_BANK_SIZE", 4)
-    starts = training_starts(SPEC, 32, crouch_share=0.2)
+    starts = training_starts(SPEC, 32, posed={banks.CROUCH_GENERATOR: 0.2})
     env = GetUpVectorEnv(TASK, num_envs=4, seed=0, **starts)
     assert starts["banks"][0].sources.tolist() == [0] * 32 + [1] * 8 and len(starts["banks"][0]) == 40
     env.core.reset(np.arange(4), robots=[0] * 4, bank_index=[0, 31, 32, 39])
@@ -527,7 +527,7 @@ def test_crouch_starts_join_the_training_banks_and_their_share_is_checked(tiny_p
     import dataclasses
 
     from getup_bench.agents import rslrl, sb3
-    from getup_bench.agents.base import training_starts
+    from getup_bench.agents.base import posed_shares, training_starts
     from getup_bench.tasks import banks
 
     crossq = get_agent("crossq")
@@ -539,9 +539,9 @@ def test_crouch_starts_join_the_training_banks_and_their_share_is_checked(tiny_p
         crossq.preset("tiny")
     monkeypatch.setattr(banks, "POSED_BANK_SIZE", 4)
     preset = dataclasses.replace(sb3.CrossQAgent.presets["tiny"], crouch_start_share=0.2)
-    (bank,) = training_starts(SPEC, 32, preset.standing_start_share, preset.crouch_start_share)["banks"]
+    (bank,) = training_starts(SPEC, 32, preset.standing_start_share, posed_shares(preset))["banks"]
     assert bank.generator.endswith("+crouch0.2") and len(bank) == 40  # 32 drops + 8 crouches
-    (bank,) = training_starts(SPEC, 32, crouch_share=0.2, sit_share=0.2)["banks"]
+    (bank,) = training_starts(SPEC, 32, posed={banks.CROUCH_GENERATOR: 0.2, banks.SIT_GENERATOR: 0.2})["banks"]
     assert bank.generator.endswith("+crouch0.2+sit0.2") and len(bank) == 32 + 2 * 11  # 0.2 / 0.6 * 32 each
     assert training_starts(SPEC, 32) == {"train_bank_size": 32}
     for name in ("ppo", "fastsac"):

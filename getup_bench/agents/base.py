@@ -22,7 +22,7 @@ import re
 import types
 import typing
 import warnings
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -410,31 +410,36 @@ class LiftSchedule:
 
 
 def check_start_shares(preset: Any, *names: str) -> None:
-    """Refuse a preset whose training-start shares (``names``) are outside [0, 1), or whose posed
-    shares (crouch, sit) add up to 1 or more."""
-    for name in names:
+    """Refuse a preset whose training-start shares (``names`` and the posed kinds' options) are
+    outside [0, 1), or whose posed shares (crouch, sit, squat) add up to 1 or more."""
+    posed = [kind.option for kind in POSED.values()]
+    for name in (*names, *posed):
         share = getattr(preset, name)
         if not 0.0 <= share < 1.0:
             raise AgentError(f"{name}={share}: a share of the training starts is in [0, 1), e.g. --set {name}=0.2")
-    posed = [name for name in names if name in {kind.option for kind in POSED.values()}]
     if sum(getattr(preset, name) for name in posed) >= 1.0:
         shown = ", ".join(f"{name}={getattr(preset, name)}" for name in posed if getattr(preset, name))
         raise AgentError(f"{shown}: these shares of the training starts must add up to less than 1")
+
+
+def posed_shares(preset: Any) -> dict[str, float]:
+    """The preset's share of each posed kind of training start, by generator."""
+    return {kind.generator: getattr(preset, kind.option) for kind in POSED.values()}
 
 
 def training_starts(
     spec: TaskSpec,
     train_bank_size: int | None,
     standing_share: float = 0.0,
-    crouch_share: float = 0.0,
-    sit_share: float = 0.0,
-    squat_share: float = 0.0,
+    posed: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
     """``make_core`` keywords for the training start states: the task's training banks, with the
-    near-standing share (:func:`~getup_bench.tasks.banks.with_standing_share`) and the shares of
-    deep crouches, sitting poses and leaning-back squats (:func:`~getup_bench.tasks.banks.training_posed`,
-    the same states for every seed) asked for. Evaluation and the training-start check never see them."""
-    if not (standing_share or crouch_share or sit_share or squat_share):
+    near-standing share (:func:`~getup_bench.tasks.banks.with_standing_share`) and the share of
+    each posed kind in ``posed`` (by generator: deep crouches, sitting poses, leaning-back squats;
+    :func:`~getup_bench.tasks.banks.training_posed`, the same states for every seed). Evaluation
+    and the training-start check never see them."""
+    shares = [(share, generator) for generator, share in (posed or {}).items() if share]
+    if not (standing_share or shares):
         return {"train_bank_size": train_bank_size}
     from getup_bench.tasks import banks as B
     from getup_bench.tasks.envs import task_banks, task_robots
@@ -443,11 +448,9 @@ def training_starts(
     banks = task_banks(spec, robots, "train", train_size=train_bank_size)
     if standing_share:
         banks = [B.with_standing_share(r, b, standing_share) for r, b in zip(robots, banks, strict=True)]
-    shares = ((crouch_share, B.CROUCH_GENERATOR), (sit_share, B.SIT_GENERATOR), (squat_share, B.SQUAT_GENERATOR))
-    posed = [(share, generator) for share, generator in shares if share]
-    if posed:
+    if shares:
         banks = [
-            B.with_start_shares(r, b, [(share, B.training_posed(r, generator)) for share, generator in posed])
+            B.with_start_shares(r, b, [(share, B.training_posed(r, generator)) for share, generator in shares])
             for r, b in zip(robots, banks, strict=True)
         ]
     return {"robots": robots, "banks": banks}

@@ -36,6 +36,7 @@ from getup_bench.agents.base import (
     ProgressBar,
     check_start_shares,
     export_torch_onnx,
+    posed_shares,
     save_atomically,
     time_limit,
     training_starts,
@@ -85,7 +86,7 @@ class FastSACPreset:
 
     def check(self) -> None:
         LiftSchedule(self.lift_share, self.lift_end)
-        check_start_shares(self, "crouch_start_share", "sit_start_share", "squat_start_share")
+        check_start_shares(self)
         if self.critic not in ("sac", "crossq"):
             raise AgentError(f"fastsac critic must be 'sac' or 'crossq', got {self.critic!r}")
         if self.buffer_steps < 2 or self.batch_size < 2:
@@ -344,7 +345,7 @@ class FastSACAgent(Agent):
         n = num_envs or p.num_envs
         torch.manual_seed(seed)
         _, core = make_core(spec, n, backend=backend, device=None if backend == "mujoco" else device,
-                            seed=seed, **training_starts(spec, train_bank_size, crouch_share=p.crouch_start_share, sit_share=p.sit_start_share, squat_share=p.squat_start_share))  # fmt: skip
+                            seed=seed, **training_starts(spec, train_bank_size, posed=posed_shares(p)))  # fmt: skip
         on_device = core.xp.__name__.endswith("torch")
         dev = torch.device(core.backend.device if on_device else "cpu")
         tensor = lambda x: (x if isinstance(x, torch.Tensor) else torch.from_numpy(np.asarray(x))).to(dev, torch.float32)  # noqa: E731

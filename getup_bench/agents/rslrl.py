@@ -39,6 +39,7 @@ from getup_bench.agents.base import (
     ProgressBar,
     check_start_shares,
     export_torch_onnx,
+    posed_shares,
     save_atomically,
     time_limit,
     training_starts,
@@ -346,7 +347,7 @@ class PPOAgent(Agent):
         started = time.monotonic()
         p = self.preset(preset)
         lift = LiftSchedule(p.lift_share, p.lift_end)
-        check_start_shares(p, "crouch_start_share", "sit_start_share", "squat_start_share")
+        check_start_shares(p)
         backend, device = self.backend_and_device(p, backend, device)
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
@@ -360,7 +361,7 @@ class PPOAgent(Agent):
             backend=backend,
             device=None if backend == "mujoco" else device,
             seed=seed,
-            **training_starts(spec, train_bank_size, crouch_share=p.crouch_start_share, sit_share=p.sit_start_share, squat_share=p.squat_start_share),
+            **training_starts(spec, train_bank_size, posed=posed_shares(p)),
         )
         env = RslRlVecEnv(core, spec.id, reward_scale=p.reward_scale, lift=lift)
         # rsl-rl prints a block per iteration: it goes to rsl_rl.log, the progress bar to stderr

@@ -45,6 +45,7 @@ from getup_bench.agents.base import (
     ProgressBar,
     check_start_shares,
     export_torch_onnx,
+    posed_shares,
     save_atomically,
     training_starts,
     trusted,
@@ -167,7 +168,7 @@ class OffPolicyPreset:
 
     def __post_init__(self) -> None:
         self.lift()  # refuses a lift without its end
-        check_start_shares(self, "standing_start_share", "crouch_start_share", "sit_start_share", "squat_start_share")
+        check_start_shares(self, "standing_start_share")
         if self.select_every < 0 or self.select_episodes < 1:
             raise AgentError(
                 f"select_every={self.select_every}, select_episodes={self.select_episodes}: the "
@@ -482,7 +483,7 @@ class SB3Agent(Agent):
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         n = num_envs or p.num_envs
-        env = GetUpVectorEnv(spec, num_envs=n, seed=seed, **training_starts(spec, train_bank_size, p.standing_start_share, p.crouch_start_share, p.sit_start_share, p.squat_start_share))
+        env = GetUpVectorEnv(spec, num_envs=n, seed=seed, **training_starts(spec, train_bank_size, p.standing_start_share, posed_shares(p)))
         venv = VecMonitor(SB3VecEnv(env))
         torch_device = device or "cpu"
         ckpt = out / CHECKPOINT
