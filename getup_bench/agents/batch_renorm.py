@@ -1,9 +1,9 @@
 """CrossQ with a faster batch variance in sb3-contrib's BatchRenorm.
 
-torch's CPU ``Tensor.var(dim=0)`` (a Welford reduction down the columns) takes about 1.8 ms for a
-(512, 256) batch on one core, eight times the two-pass mean-of-squares, and BatchRenorm runs it in
-every layer of the actor and both critics at every update: about a tenth of a CrossQ seed's wall
-on one core (``benchmarks/batch_renorm.py``). :class:`TwoPassBatchRenorm1d` is sb3-contrib's layer
+torch's CPU ``Tensor.var(dim=0)`` (a Welford reduction down the columns) is several times slower
+than a two-pass mean of squares on CrossQ's batches, and BatchRenorm runs it in every layer of the
+actor and both critics at every update (``benchmarks/batch_renorm.py`` measures the update rate
+with either layer). :class:`TwoPassBatchRenorm1d` is sb3-contrib's layer
 with only that line changed; its outputs, gradients and running statistics agree with the
 original to float32 rounding, not bit for bit. :class:`TwoPassCrossQ` puts it in place of every
 ``BatchRenorm1d`` when a model is built or loaded; the saved parameters are the same either way.
