@@ -658,6 +658,23 @@ def test_selection_settings_are_checked_and_the_cpu_preset_is_fast_with_the_lift
     }  # fmt: skip
 
 
+def test_the_cpu_rise_preset_is_cpu_with_the_posed_starts_and_the_own_starts_lift():
+    crossq = get_agent("crossq")
+    rise = crossq.hyperparameters("cpu-rise")
+    crossq.set_overrides(
+        ["crouch_start_share=0.2", "sit_start_share=0.2", "squat_start_share=0.2", "lift_own_starts=True"],
+        preset="cpu",
+    )
+    try:
+        assert crossq.hyperparameters("cpu") == rise  # the two spellings train the same seed
+        assert crossq.preset_label("cpu") == "cpu+5091063a"  # the label its measured runs carry
+    finally:
+        crossq.set_overrides([], preset="cpu")
+    assert {k for k, v in crossq.hyperparameters("cpu").items() if rise[k] != v} == {
+        "crouch_start_share", "sit_start_share", "squat_start_share", "lift_own_starts"
+    }  # fmt: skip
+
+
 def test_resume_unpickles_only_what_the_run_wrote(tiny_presets, tmp_path):
     """Checkpoints are pickles: a changed or unrecorded one is refused before it is loaded."""
     agent = get_agent("crossq")

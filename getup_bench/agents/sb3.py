@@ -555,6 +555,19 @@ _CROSSQ_FAST = CrossQPreset(
     checkpoint_every=20_000,
 )
 
+# the CPU recipe (docs/results.md): `fast` for 300k transitions with the success-driven trunk lift
+# and the selection of the policy on training starts; one core per seed
+_CROSSQ_CPU = dataclasses.replace(
+    _CROSSQ_FAST, steps=300_000, lift_share=0.6, lift_end=200_000, lift_success=0.5,
+    select_every=20_000, select_episodes=20,
+)  # fmt: skip
+# `cpu` with a fifth of the training episodes each started in a settled deep crouch, seat and
+# leaning-back squat (postures a rise passes through), and the lift lowered only by the task's own
+# starts; evaluation never sees posed starts
+_CROSSQ_CPU_RISE = dataclasses.replace(
+    _CROSSQ_CPU, crouch_start_share=0.2, sit_start_share=0.2, squat_start_share=0.2, lift_own_starts=True
+)
+
 
 class CrossQAgent(SB3Agent):
     """CrossQ (sb3-contrib): the paper's algorithm (uhg-spec §12)."""
@@ -579,12 +592,8 @@ class CrossQAgent(SB3Agent):
             checkpoint_every=50_000,
         ),
         "fast": _CROSSQ_FAST,
-        # the CPU recipe (docs/results.md): `fast` for 300k transitions with the success-driven
-        # trunk lift and the selection of the policy on training starts; one core per seed
-        "cpu": dataclasses.replace(
-            _CROSSQ_FAST, steps=300_000, lift_share=0.6, lift_end=200_000, lift_success=0.5,
-            select_every=20_000, select_episodes=20,
-        ),  # fmt: skip
+        "cpu": _CROSSQ_CPU,
+        "cpu-rise": _CROSSQ_CPU_RISE,
     }
 
 
