@@ -53,6 +53,28 @@ def test_pins_cover_every_builtin_robot_and_the_current_generator():
             assert B.load_or_build(robot, split, seed, size, gen).hash == pinned
 
 
+def test_every_builtin_model_ships_its_posed_training_starts(monkeypatch):
+    pins = B.pinned_banks()
+    assert pins.get("posed_fingerprints") == {gen: B.posed_fingerprint(gen) for gen in B.POSED}, (
+        "a posed-start generator changed: rerun tools/ship_banks.py (and tools/ship_banks.py --check)"
+    )
+    monkeypatch.setattr(B, "posed_bank", lambda kind, robot, *a, **k: pytest.fail(f"built {kind.what} starts"))
+    for name, rev in [(n, r) for n in robot_lib.BUILTIN_ROBOTS for r in robot_lib.revisions(n)]:
+        robot = robot_lib.builtin(name, rev)
+        for gen in B.POSED:
+            pinned = B.pinned_hash(robot, "train", 0, B.POSED_BANK_SIZE, gen)
+            assert pinned is not None, f"{name}@{rev} {gen} starts are not shipped: rerun tools/ship_banks.py"
+            bank = B.training_posed(robot, gen)
+            assert bank.hash == pinned and len(bank) == B.POSED_BANK_SIZE and bank.generator == gen
+
+
+@pytest.mark.slow
+def test_a_shipped_posed_bank_regenerates_to_its_pinned_hash():
+    robot = robot_lib.builtin("sigmaban")
+    bank = B.squat_bank(robot, B.POSED_BANK_SIZE, 0)
+    assert bank.hash == B.pinned_hash(robot, "train", 0, B.POSED_BANK_SIZE, B.SQUAT_GENERATOR)
+
+
 @pytest.mark.parametrize("name, revision", [("sigmaban", None), ("bez2", 2)])
 def test_a_shipped_evaluation_bank_regenerates_to_its_pinned_hash(name, revision):
     robot, b = robot_lib.builtin(name, revision), BankSpec()
@@ -225,5 +247,23 @@ def test_a_robot_whose_crouches_all_fall_gets_a_clear_error(monkeypatch):
         return np.repeat(final, n, axis=0), np.repeat(block, n, axis=0), np.zeros(n, dtype=bool)
 
     monkeypatch.setattr(B, "_settle", all_fall)
-    with pytest.raises(B.BankError, match=r"bez1: only 0 of 640 deep-crouch candidates .* crouch_start_share=0"):
+    tried = B.POSED_MAX_BATCHES * 64
+    with pytest.raises(B.BankError, match=rf"bez1: only 0 of {tried} deep-crouch candidates .* crouch_start_share=0"):
         B.crouch_bank(robot, 4, seed=0, threads=1)
+
+
+def test_a_posed_bank_keeps_drawing_while_few_candidates_settle(monkeypatch):
+    """bez2 keeps about one sitting candidate in ten: its bank takes more than ten batches."""
+    robot = robot_lib.builtin("bez1")
+    settle = B._settle
+
+    def one_per_batch(robot, state, ctrl, threads):
+        final, block, stable = settle(robot, state[:1], ctrl[:1], threads)
+        n = len(state)
+        return np.repeat(final, n, axis=0), np.repeat(block, n, axis=0), np.arange(n) == 0
+
+    monkeypatch.setattr(B, "_settle", one_per_batch)
+    assert len(B.crouch_bank(robot, 8, seed=0, threads=1)) == 8  # about one batch in four keeps one
+    monkeypatch.setattr(B, "POSED_MAX_BATCHES", 10)
+    with pytest.raises(B.BankError, match="only [0-7] of 640 deep-crouch candidates"):
+        B.crouch_bank(robot, 8, seed=0, threads=1)

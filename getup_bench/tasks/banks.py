@@ -16,7 +16,7 @@ Only unstable and immediately-terminating states are rejected.
 The bank stores qpos and the full ctrl vector. Every candidate is rolled out independently, so a
 bank is bit-identical when rebuilt from the same model, generator, seed and size.
 
-Trust chain. The built-in robots' banks ship with the package (``banks_data/``) and their content
+Trust chain. The built-in robots' banks, fallen and posed, ship with the package (``banks_data/``) and their content
 hashes are pinned in ``banks_data/pinned.json``: they are loaded, never built, and a shipped file
 that does not match its pinned hash is an error. Other banks (official models, procedural robots,
 MJCF files) are built once into the user cache with their content hash recorded in the file; the
@@ -419,6 +419,8 @@ SQUAT_PITCH_DEG = (-60.0, 10.0)
 SQUAT_HEIGHT = (0.45, 0.9)
 SQUAT_GENERATOR = "squat-v1"
 POSED_BANK_SIZE = 512  # per robot and kind, for training starts
+# batches of candidates tried before a posed bank gives up: bez2 keeps about 1 sitting candidate in 10
+POSED_MAX_BATCHES = 40
 
 
 def _lowest_points(robot: Robot, qpos: np.ndarray) -> np.ndarray:
@@ -502,7 +504,7 @@ def posed_bank(kind: PosedStarts, robot: Robot, size: int, seed: int, threads: i
     n = max(64, min(512, 2 * size))  # candidates per batch
     kept_q, kept_c, have, tried = [], [], 0, 0
     while have < size:
-        if tried >= 10 * n:  # ten batches
+        if tried >= POSED_MAX_BATCHES * n:
             raise BankError(
                 f"{robot.name}: only {have} of {tried} {kind.what} candidates settled with the trunk "
                 f"pitch in {kind.pitch_deg} degrees and the head in {kind.height} of its standing "
@@ -585,7 +587,8 @@ def posed_fingerprint(generator: str) -> str:
 
 def training_posed(robot: Robot, generator: str = CROUCH_GENERATOR) -> Bank:
     """The robot's posed training starts of ``generator`` (:data:`POSED_BANK_SIZE` states, seed 0,
-    the same for every training seed), built once into the user cache."""
+    the same for every training seed): shipped for the built-in robots, else built once into the
+    user cache."""
     return load_or_build(robot, "train", 0, POSED_BANK_SIZE, generator, progress=False)
 
 
