@@ -237,16 +237,21 @@ def test_training_crouches_are_built_once_into_the_cache_and_checked_when_loaded
         B.training_posed(robot, B.CROUCH_GENERATOR)
 
 
-def test_a_robot_whose_crouches_all_fall_gets_a_clear_error(monkeypatch):
-    robot = robot_lib.builtin("bez1")
+def _settle_first_only(monkeypatch, stable_first: bool) -> None:
+    """Settle only each batch's first candidate, copied to all; only it stable if ``stable_first``."""
     settle = B._settle
 
-    def all_fall(robot, state, ctrl, threads):
-        final, block, stable = settle(robot, state[:1], ctrl[:1], threads)
+    def settled(robot, state, ctrl, threads):
+        final, block, _ = settle(robot, state[:1], ctrl[:1], threads)
         n = len(state)
-        return np.repeat(final, n, axis=0), np.repeat(block, n, axis=0), np.zeros(n, dtype=bool)
+        return np.repeat(final, n, axis=0), np.repeat(block, n, axis=0), (np.arange(n) == 0) & stable_first
 
-    monkeypatch.setattr(B, "_settle", all_fall)
+    monkeypatch.setattr(B, "_settle", settled)
+
+
+def test_a_robot_whose_crouches_all_fall_gets_a_clear_error(monkeypatch):
+    robot = robot_lib.builtin("bez1")
+    _settle_first_only(monkeypatch, stable_first=False)
     tried = B.POSED_MAX_BATCHES * 64
     with pytest.raises(B.BankError, match=rf"bez1: only 0 of {tried} deep-crouch candidates .* crouch_start_share=0"):
         B.crouch_bank(robot, 4, seed=0, threads=1)
@@ -255,14 +260,7 @@ def test_a_robot_whose_crouches_all_fall_gets_a_clear_error(monkeypatch):
 def test_a_posed_bank_keeps_drawing_while_few_candidates_settle(monkeypatch):
     """bez2 keeps about one sitting candidate in ten: its bank takes more than ten batches."""
     robot = robot_lib.builtin("bez1")
-    settle = B._settle
-
-    def one_per_batch(robot, state, ctrl, threads):
-        final, block, stable = settle(robot, state[:1], ctrl[:1], threads)
-        n = len(state)
-        return np.repeat(final, n, axis=0), np.repeat(block, n, axis=0), np.arange(n) == 0
-
-    monkeypatch.setattr(B, "_settle", one_per_batch)
+    _settle_first_only(monkeypatch, stable_first=True)
     assert len(B.crouch_bank(robot, 8, seed=0, threads=1)) == 8  # about one batch in four keeps one
     monkeypatch.setattr(B, "POSED_MAX_BATCHES", 10)
     with pytest.raises(B.BankError, match="only [0-7] of 640 deep-crouch candidates"):
