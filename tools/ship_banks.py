@@ -36,28 +36,19 @@ def settings(split: str) -> tuple[int, int, str]:
     return b.eval_seed, b.eval_size, b.eval_generator
 
 
-def fingerprint(generator: str) -> str:
-    return B.posed_fingerprint(generator) if generator in B.POSED else B.generator_fingerprint()
-
-
-def pinned_fingerprint(generator: str) -> str | None:
+def _shipped_entry(robot, split: str, seed: int, size: int, generator: str) -> dict | None:
+    """The pinned table's entry for this bank while its generator is unchanged, else None."""
     pins = B.pinned_banks()
-    if generator in B.POSED:
-        return pins.get("posed_fingerprints", {}).get(generator)
-    return pins["generator_fingerprint"]
-
-
-def generate(robot, split: str, seed: int, size: int, generator: str) -> B.Bank:
-    if generator in B.POSED:
-        return B.posed_bank(B.POSED[generator], robot, size, seed)
-    return B.generate_bank(robot, size, seed, split, generator, progress=True)
+    pinned = pins.get("posed_fingerprints", {}).get(generator) if generator in B.POSED else pins["generator_fingerprint"]
+    entry = pins["banks"].get(B.bank_key(robot, split, seed, size, generator))
+    return entry if entry is not None and pinned == B.bank_fingerprint(generator) else None
 
 
 def shipped_cached_or_built(robot, split: str, seed: int, size: int, generator: str) -> B.Bank:
     """The shipped copy while its generator is unchanged (checked against its pin), else the
     user cache's (verified), else freshly generated."""
-    entry = B.pinned_banks()["banks"].get(B.bank_key(robot, split, seed, size, generator))
-    if entry is not None and pinned_fingerprint(generator) == fingerprint(generator):
+    entry = _shipped_entry(robot, split, seed, size, generator)
+    if entry is not None:
         path = B.SHIPPED_DIR / entry["file"]
         return B.Bank.from_file(path).check(path, str(entry["hash"]), "rerun tools/ship_banks.py --check")
     path = B.bank_path(robot, split, seed, size, generator)
@@ -65,13 +56,14 @@ def shipped_cached_or_built(robot, split: str, seed: int, size: int, generator: 
         bank = B.Bank.from_file(path)
         hint = B.rebuild_hint(robot, split, generator)
         return bank if bank.recorded_hash is None else bank.check(path, None, hint)
-    bank = generate(robot, split, seed, size, generator)
+    bank = B.build_bank(robot, split, seed, size, generator)
     atomic_write_bytes(path, bank.to_bytes())
     return bank
 
 
-def shipped_banks(stem: str) -> list[tuple[str, str, int, int, str]]:
+def shipped_banks(name: str, rev: int) -> list[tuple[str, str, int, int, str]]:
     """(file, split, seed, size, generator) of every bank shipped for one model."""
+    stem = name if rev == 1 else f"{name}-rev{rev}"
     banks = [(f"{stem}-{split}.npz", split, *settings(split)) for split in ("train", "eval")]
     banks += [(f"{stem}-{kind.source}.npz", "train", 0, B.POSED_BANK_SIZE, gen) for gen, kind in B.POSED.items()]
     return banks
@@ -92,10 +84,9 @@ def build_missing(models: list[tuple[str, int]], jobs: int) -> None:
     """Build the banks neither shipped (unchanged) nor cached, ``jobs`` at a time, into the cache."""
     todo = []
     for name, rev in models:
-        robot, stem = builtin(name, rev), name if rev == 1 else f"{name}-rev{rev}"
-        for _, split, seed, size, generator in shipped_banks(stem):
-            entry = B.pinned_banks()["banks"].get(B.bank_key(robot, split, seed, size, generator))
-            shipped = entry is not None and pinned_fingerprint(generator) == fingerprint(generator)
+        robot = builtin(name, rev)
+        for _, split, seed, size, generator in shipped_banks(name, rev):
+            shipped = _shipped_entry(robot, split, seed, size, generator) is not None
             if not shipped and not B.bank_path(robot, split, seed, size, generator).exists():
                 todo.append((name, rev, split, seed, size, generator))
     with concurrent.futures.ProcessPoolExecutor(jobs) as pool:
@@ -131,11 +122,10 @@ def main(argv: list[str] | None = None) -> int:
         build_missing(models, args.jobs)
     for name, rev in models:
         robot = builtin(name, rev)
-        stem = name if rev == 1 else f"{name}-rev{rev}"
-        for file, split, seed, size, generator in shipped_banks(stem):
+        for file, split, seed, size, generator in shipped_banks(name, rev):
             key = B.bank_key(robot, split, seed, size, generator)
             if args.check:
-                bank = generate(robot, split, seed, size, generator)
+                bank = B.build_bank(robot, split, seed, size, generator)
                 pinned = B.pinned_hash(robot, split, seed, size, generator)
                 status = "ok" if bank.hash == pinned else f"MISMATCH (pinned {pinned})"
                 if bank.hash != pinned:

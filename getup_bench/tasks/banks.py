@@ -16,9 +16,9 @@ Only unstable and immediately-terminating states are rejected.
 The bank stores qpos and the full ctrl vector. Every candidate is rolled out independently, so a
 bank is bit-identical when rebuilt from the same model, generator, seed and size.
 
-Trust chain. The built-in robots' banks, fallen and posed, ship with the package (``banks_data/``) and their content
-hashes are pinned in ``banks_data/pinned.json``: they are loaded, never built, and a shipped file
-that does not match its pinned hash is an error. Other banks (official models, procedural robots,
+Trust chain. The built-in robots' banks, fallen and posed, ship with the package (``banks_data/``)
+and their content hashes are pinned in ``banks_data/pinned.json``: they are loaded, never built,
+and a shipped file that does not match its pinned hash is an error. Other banks (official models, procedural robots,
 MJCF files) are built once into the user cache with their content hash recorded in the file; the
 cache key holds the generator's fingerprint, so the same code, model, seed and size rebuild the
 same hash anywhere. A cached file whose content no longer matches its record is an error naming
@@ -280,9 +280,20 @@ def _robot_key(robot: Robot) -> str:
     return f"{robot.model_hash}-r{hashlib.sha256(derived.tobytes()).hexdigest()[:6]}"
 
 
+def bank_fingerprint(generator: str) -> str:
+    """The fingerprint of the code that builds ``generator``'s banks, posed or fallen."""
+    return posed_fingerprint(generator) if generator in POSED else generator_fingerprint()
+
+
+def build_bank(robot: Robot, split: str, seed: int, size: int, generator: str, progress: bool = True) -> Bank:
+    """A freshly built bank of ``generator``: posed training starts or fallen states."""
+    if generator in POSED:
+        return posed_bank(POSED[generator], robot, size, seed)
+    return generate_bank(robot, size, seed, split, generator, progress=progress)
+
+
 def bank_path(robot: Robot, split: str, seed: int, size: int, generator: str = EVAL_GENERATOR):
-    fingerprint = posed_fingerprint(generator) if generator in POSED else generator_fingerprint()
-    name = f"{robot.name}-{_robot_key(robot)}-{generator}-g{fingerprint}-{split}-s{seed}-n{size}.npz"
+    name = f"{robot.name}-{_robot_key(robot)}-{generator}-g{bank_fingerprint(generator)}-{split}-s{seed}-n{size}.npz"
     return cache_dir("banks") / name
 
 
@@ -331,10 +342,7 @@ def load_or_build(
         if bank.model_hash != robot.model_hash or len(bank) != size:
             raise BankError(f"{path}: bank is for another model or size than its name says; {hint}")
         return bank
-    if generator in POSED:
-        bank = posed_bank(POSED[generator], robot, size, seed)
-    else:
-        bank = generate_bank(robot, size, seed, split, generator, progress=progress)
+    bank = build_bank(robot, split, seed, size, generator, progress)
     atomic_write_bytes(path, bank.to_bytes())
     return bank
 
