@@ -143,7 +143,9 @@ def test_paper_protocols_cover_the_study():
     assert protocol_tasks("paper-all") == spec + loo + scale
     assert all(t.endswith("-v1") for t in protocol_tasks("paper-all"))  # the paper's task by default
     assert protocol_tasks("paper-loo", "v2") == [t.replace("-v1", "-v2") for t in loo]
-    cfg_v2 = config_from_dict({"task_version": "v2", "grid": [{"tasks": ["family:all"]}]}, "x", {"agent": "zero"})
+    cfg_v2 = config_from_dict(
+        {"task_version": "v2", "grid": [{"tasks": ["family:all"]}]}, "x", {"agent": "zero"}
+    )
     assert {r.key.task for r in cfg_v2.runs} == {"GetUp-All-v2"}
     assert cfg.runs[0].cli_args("/o") == [
         "run", "--agent", "crossq", "--preset", "paper", "--task", "GetUp-Bez1-v1", "--seeds", "0",
@@ -204,11 +206,56 @@ def test_sweep_file_grid_and_runs(tmp_path):
          "defined twice with different settings"),
         ({"grid": [{"tasks": ["family:nope"], "agent": "zero"}]}, "no task family 'nope'"),
         ({"tasks": ["GetUp-Bez1-v0"]}, r"unknown key\(s\) tasks"),
+        ({"grid": [{"tasks": ["GetUp-Bez1-v0"], "agent": "crossq", "preset": "cpu", "set": {"gama": 0.9}}]},
+         r"grid\[0\]: --set gama: crossq has no hyperparameter 'gama'. Did you mean: gamma"),
+        ({"grid": [{"tasks": ["GetUp-Bez1-v0"], "agent": "crossq", "preset": "cpu", "set": {"gamma": "high"}}]},
+         r"grid\[0\]: --set gamma='high': expected"),
+        ({"grid": [{"tasks": ["GetUp-Bez1-v0"], "agent": "crossq", "preset": "cpu", "set": {"lift_end": 0}}]},
+         r"grid\[0\]: lift_share=0.6, lift_end=0"),
+        ({"grid": [{"tasks": ["GetUp-Bez1-v0"], "agent": "crossq", "preset": "cpu", "set": []}]}, "set is a table of hyperparameters"),
+        ({"grid": [{"tasks": ["GetUp-Bez1-v0"], "agent": "crossq", "run_args": ["--set", "gamma=0.9"]}]},
+         r"grid\[0\]\.run_args: hyperparameter changes go in a set table"),
     ],
 )  # fmt: skip
 def test_sweep_file_errors(data, match):
     with pytest.raises(SweepConfigError, match=match):
         config_from_dict(data, "bad.toml")
+
+
+def test_sweep_set_table_names_the_run_folder_the_run_writes():
+    """A ``set`` table becomes ``--set`` pairs, and the key's preset is the label `getup-bench run`
+    gives the run folder for them, so the sweep finds the run's eval.json."""
+    from getup_bench.agents import get_agent
+
+    data = {
+        "agent": "crossq", "seeds": "1", "steps": 600_000,
+        "grid": [
+            {"tasks": ["GetUp-Scale-Wolfgang-k2-v2"], "preset": "cpu-rise",
+             "set": {"select_every": 40_000, "lift_end": 400_000}},
+            {"tasks": ["GetUp-Wolfgang-v2"], "preset": "cpu-rise"},
+        ],
+    }  # fmt: skip
+    scaled, plain = config_from_dict(data, "study.toml").runs
+    agent = get_agent("crossq")
+    agent.set_overrides(["lift_end=400000", "select_every=40000"], "cpu-rise")
+    assert scaled.key.preset == agent.preset_label("cpu-rise") and scaled.key.preset.startswith("cpu-rise+")
+    assert (scaled.base_preset, scaled.sets) == ("cpu-rise", ("lift_end=400000", "select_every=40000"))
+    assert scaled.cli_args("/o") == [
+        "run", "--agent", "crossq", "--preset", "cpu-rise", "--task", "GetUp-Scale-Wolfgang-k2-v2", "--seeds",
+        "1", "--steps", "600000", "--set", "lift_end=400000", "--set", "select_every=40000", "--out", "/o",
+    ]  # fmt: skip
+    assert (plain.key.preset, plain.base_preset, plain.sets) == ("cpu-rise", None, ())
+    # the command line's --set pairs give the same runs as the file's table
+    cli = protocol_config(
+        "paper-loo", "crossq", "cpu-rise", seeds=[1], sets=["select_every=40000", "lift_end=400000"]
+    )
+    assert {r.key.preset for r in cli.runs} == {
+        scaled.key.preset
+    } and cli.name == f"paper-loo:crossq-{scaled.key.preset}"
+    # the manifest keeps what the runs need
+    from getup_bench.sweep.manifest import RunRecord
+
+    assert RunRecord.from_json(RunRecord(scaled).to_json()).run == scaled
 
 
 def test_sweep_file_not_toml(tmp_path):
@@ -225,6 +272,9 @@ def test_cli_dry_run_and_errors(tmp_path, capsys):
 
     assert main(["sweep", "paper-all", "--agent", "zero", "--dry-run", "--out", str(tmp_path)]) == 0
     assert "280 runs, 0 done, 280 to run" in capsys.readouterr().out
+    changed = ["sweep", "paper-loo", "--agent", "crossq", "--preset", "cpu-rise", "--seeds", "1", "--dry-run"]
+    assert main([*changed, "--set", "lift_end=1200000", "--out", str(tmp_path)]) == 0
+    assert "GetUp-LOO-Bez1-v1/crossq-cpu-rise+" in capsys.readouterr().out
     for argv, match in [
         (["sweep", "paper-loo"], "needs --agent"),
         (["sweep", "paper-loo", "--agent", "zero", "--preset", "nope"], "unknown preset 'nope'"),
@@ -234,6 +284,8 @@ def test_cli_dry_run_and_errors(tmp_path, capsys):
         (["sweep", "status"], "usage: getup-bench sweep status DIR"),
         (["sweep", "status", str(tmp_path / "none")], "no sweep in"),
         (["sweep", "paper-loo", "--agent", "zero", "--seeds", "5-1"], "the end is below the start"),
+        (["sweep", "paper-loo", "--agent", "crossq", "--preset", "cpu", "--set", "gama=1"], "no hyperparameter 'gama'"),
+        (["sweep", "paper-loo", "--agent", "zero", "--run-args=--set steps=2"], "go in a set table"),
     ]:
         assert main(argv) == 2
         assert match in capsys.readouterr().err
@@ -469,13 +521,18 @@ def test_real_cli_sweep(tmp_path):
     """The whole path: `getup-bench sweep` -> `getup-bench run` (zero agent, 2 evaluation episodes)."""
     out = tmp_path / "real"
     f = tmp_path / "two.toml"
-    f.write_text(f"[[grid]]\ntasks = {CLI_TASKS!r}\n")
+    # and one run with a changed preset: its folder is the changed preset's label
+    f.write_text(
+        f'[[grid]]\ntasks = {CLI_TASKS!r}\n[[runs]]\ntask = "GetUp-Bez1-v0"\nseed = 0\nset = {{ steps = 1 }}\n'
+    )
     args = [str(f), "--agent", "zero", "--seeds", "0-1", "--workers", "2", "--out", str(out),
             "--run-args=--eval-episodes 2 --no-progress", "--no-progress"]  # fmt: skip
     p = _cli(*args)
     log, _ = p.communicate(timeout=180)
     assert p.returncode == 0, log
-    assert "4/4 done (4 ran now, 0 already done), 0 failed" in log
+    assert "5/5 done (5 ran now, 0 already done), 0 failed" in log
+    changed = load_result(out / "GetUp-Bez1-v0" / "zero-default+993b3adb" / "result.json")
+    assert [s["seed"] for s in changed["seeds"]] == [0]
     for task in CLI_TASKS:
         res = load_result(out / task / "zero-default" / "result.json")
         assert [s["seed"] for s in res["seeds"]] == [0, 1]
@@ -490,8 +547,8 @@ def test_real_cli_sweep(tmp_path):
     assert "| GetUp-Bez1-v0 | zero-default | 2 | bez1 |" in report and "paper" in report
     again = _cli(*args)
     log, _ = again.communicate(timeout=120)
-    assert again.returncode == 0 and "(0 ran now, 4 already done)" in log, log
+    assert again.returncode == 0 and "(0 ran now, 5 already done)" in log, log
     status = subprocess.run(
         [sys.executable, "-m", "getup_bench", "sweep", "status", str(out)], capture_output=True, text=True
     )
-    assert "4/4 done, 0 running, 0 failed, 0 pending" in status.stdout
+    assert "5/5 done, 0 running, 0 failed, 0 pending" in status.stdout

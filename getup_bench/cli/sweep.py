@@ -43,6 +43,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help='extra `getup-bench run` arguments for every run, e.g. --run-args="--eval-episodes 10"',
     )
     p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="change one hyperparameter of the preset in every run (repeatable), as `getup-bench run --set`; "
+        "the runs' folders carry the changed preset's label",
+    )
+    p.add_argument(
         "--engine", choices=ENGINES, default="local", help="local process pool or Ray (default local)"
     )
     p.add_argument(
@@ -105,10 +113,10 @@ def _config(args: argparse.Namespace):
             if args.task_version:
                 kw["version"] = check_task_version(args.task_version, "--task-version")
             cfg = protocol_config(
-                args.protocol, args.agent, preset, steps=args.steps, run_args=run_args, **kw
+                args.protocol, args.agent, preset, steps=args.steps, run_args=run_args, sets=args.set, **kw
             )
             tag = f"-{args.task_version}" if args.task_version else ""
-            out = args.out or f"sweeps/{args.protocol}{tag}-{args.agent}-{preset}"
+            out = args.out or f"sweeps/{args.protocol}{tag}-{args.agent}-{cfg.runs[0].key.preset}"
             return cfg, Path(out)
         path = Path(args.protocol)
         if path.suffix not in (".toml", ".yaml", ".yml") and not path.exists():
@@ -118,11 +126,11 @@ def _config(args: argparse.Namespace):
             )
         defaults = {"agent": args.agent, "preset": args.preset, "seeds": list(seeds) if seeds else None,
                     "steps": args.steps, "run_args": list(run_args) or None,
-                    "task_version": args.task_version}  # fmt: skip
+                    "task_version": args.task_version, "set": tuple(args.set) or None}  # fmt: skip
         cfg = load_config(path, defaults)
     except SweepConfigError as exc:
         raise CliError(str(exc)) from None
-    for agent, preset in sorted({(r.key.agent, r.key.preset) for r in cfg.runs}):
+    for agent, preset in sorted({(r.key.agent, r.base_preset or r.key.preset) for r in cfg.runs}):
         _default_preset(agent, preset)
     return cfg, Path(args.out or f"sweeps/{cfg.name}")
 

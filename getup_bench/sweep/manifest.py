@@ -47,6 +47,7 @@ class RunRecord:
         return {
             "task": k.task, "agent": k.agent, "preset": k.preset, "seed": k.seed,
             "steps": self.run.steps, "run_args": list(self.run.run_args),
+            "base_preset": self.run.base_preset, "sets": list(self.run.sets),
             "state": self.state, "attempts": self.attempts, "failures": self.failures, "error": self.error,
             "started": self.started, "finished": self.finished, "duration_s": self.duration_s, "log": self.log,
         }  # fmt: skip
@@ -54,8 +55,9 @@ class RunRecord:
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> RunRecord:
         run = Run(
-            RunKey(d["task"], d["agent"], d["preset"], int(d["seed"])), d["steps"], tuple(d["run_args"])
-        )
+            RunKey(d["task"], d["agent"], d["preset"], int(d["seed"])), d["steps"], tuple(d["run_args"]),
+            d.get("base_preset"), tuple(d.get("sets", ())),
+        )  # fmt: skip
         if d["state"] not in STATES:
             raise ManifestError(f"{run.key.label}: unknown state {d['state']!r}")
         return cls(

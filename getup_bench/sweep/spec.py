@@ -18,7 +18,8 @@ PROTOCOLS: dict[str, tuple[str, ...]] = {
 }
 PAPER_SEEDS = tuple(range(10))
 DEFAULT_PRESET = "default"
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+]*$")  # agent/preset: no "-" (it joins them in paths)
+_AGENT_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+]*$")  # no "-": it joins agent and preset in paths
+_PRESET_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 
 
 class SweepConfigError(ValueError):
@@ -56,18 +57,27 @@ class RunKey:
 
 @dataclass(frozen=True)
 class Run:
-    """A run key plus how to run it (training budget, extra ``getup-bench run`` arguments)."""
+    """A run key plus how to run it (training budget, hyperparameter changes, extra arguments).
+
+    With ``sets`` (``KEY=VALUE`` pairs for ``getup-bench run --set``) the key's preset is the label
+    the run folder gets (``cpu-rise+1a2b3c4d``) and ``base_preset`` the preset they change.
+    """
 
     key: RunKey
     steps: int | None = None
     run_args: tuple[str, ...] = ()
+    base_preset: str | None = None
+    sets: tuple[str, ...] = ()
 
     def cli_args(self, out_dir: str | Path) -> list[str]:
         """The arguments of ``getup-bench`` that perform this run."""
         k = self.key
-        args = ["run", "--agent", k.agent, "--preset", k.preset, "--task", k.task, "--seeds", str(k.seed)]
+        preset = self.base_preset or k.preset
+        args = ["run", "--agent", k.agent, "--preset", preset, "--task", k.task, "--seeds", str(k.seed)]
         if self.steps is not None:
             args += ["--steps", str(self.steps)]
+        for pair in self.sets:
+            args += ["--set", pair]
         return args + ["--out", str(out_dir), *self.run_args]
 
 
@@ -85,7 +95,7 @@ class SweepConfig:
                 raise SweepConfigError(
                     f"{r.key.label} is defined twice with different settings "
                     f"(steps {seen[r.key].steps} vs {r.steps}, run_args {list(seen[r.key].run_args)} "
-                    f"vs {list(r.run_args)})"
+                    f"vs {list(r.run_args)}, set {list(seen[r.key].sets)} vs {list(r.sets)})"
                 )
             seen[r.key] = r
         self.runs = list(seen.values())
@@ -155,10 +165,14 @@ def check_task(task: str, where: str = "task") -> str:
 
 
 def check_name(value: Any, what: str, where: str) -> str:
-    if not isinstance(value, str) or not _NAME.match(value):
-        raise SweepConfigError(
-            f"{where}: {what} must be a name of letters, digits, '_', '.' or '+' (no '-'), got {value!r}"
-        )
+    """An agent name (letters, digits, '_', '.', '+') or a preset name (these and '-')."""
+    pattern, allowed = (
+        (_AGENT_NAME, "'_', '.' or '+' (no '-')")
+        if what == "agent"
+        else (_PRESET_NAME, "'_', '.', '+' or '-'")
+    )
+    if not isinstance(value, str) or not pattern.match(value):
+        raise SweepConfigError(f"{where}: {what} must be a name of letters, digits, {allowed}, got {value!r}")
     return value
 
 
@@ -175,7 +189,48 @@ def _check_args(value: Any, where: str) -> tuple[str, ...]:
         return ()
     if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
         raise SweepConfigError(f'{where}: run_args is a list of strings, e.g. ["--eval-episodes", "10"]')
+    if any(v == "--set" or v.startswith("--set=") for v in value):
+        raise SweepConfigError(
+            f"{where}: hyperparameter changes go in a set table, e.g. set = {{ gamma = 0.995 }}, not as "
+            "--set in run_args (the sweep must know the run folder they give)"
+        )
     return tuple(value)
+
+
+def check_sets(value: Any, where: str) -> tuple[str, ...]:
+    """A ``set`` table (``{ KEY = VALUE, ... }``) as ``getup-bench run --set`` pairs, by key
+    (a tuple of ``KEY=VALUE`` strings, as the command line's ``--set`` gives them, passes as it is)."""
+    if value is None:
+        return ()
+    if isinstance(value, tuple) and all(isinstance(v, str) for v in value):
+        return tuple(sorted(value, key=lambda pair: pair.partition("=")[0].strip()))
+    if not isinstance(value, dict) or not value:
+        raise SweepConfigError(f"{where}: set is a table of hyperparameters, e.g. set = {{ gamma = 0.995 }}")
+    pairs = []
+    for key, v in sorted(value.items()):
+        if isinstance(v, dict):
+            raise SweepConfigError(f"{where}.{key}: a hyperparameter value is a number, string, bool or list")
+        pairs.append(f"{key}={v!r}")
+    return tuple(pairs)
+
+
+def preset_label(agent: str, preset: str, sets: Sequence[str], where: str) -> str:
+    """The preset label ``getup-bench run --preset PRESET --set ...`` gives its run folder (the
+    changes checked as the run would check them)."""
+    if not sets:
+        return preset
+    from getup_bench.agents import AgentError, get_agent
+
+    try:
+        a = get_agent(agent)
+        a.preset(preset)
+        a.set_overrides(sets, preset)
+        chosen = a.preset(preset)
+        if hasattr(chosen, "check"):
+            chosen.check()
+    except (AgentError, ValueError) as exc:
+        raise SweepConfigError(f"{where}: {exc}") from None
+    return a.preset_label(preset)
 
 
 def grid(
@@ -185,10 +240,14 @@ def grid(
     seeds: Iterable[int],
     steps: int | None = None,
     run_args: Sequence[str] = (),
+    sets: Sequence[str] = (),
+    where: str = "sweep",
 ) -> list[Run]:
-    """Every combination task × agent × preset × seed."""
+    """Every combination task × agent × preset × seed (``sets``: ``--set`` pairs for every run)."""
+    sets = tuple(sets)
+    labels = {(a, p): preset_label(a, p, sets, where) for a in agents for p in presets}
     return [
-        Run(RunKey(t, a, p, int(s)), steps, tuple(run_args))
+        Run(RunKey(t, a, labels[a, p], int(s)), steps, tuple(run_args), p if sets else None, sets)
         for t in tasks
         for a in agents
         for p in presets
@@ -204,19 +263,23 @@ def protocol_config(
     steps: int | None = None,
     run_args: Sequence[str] = (),
     version: str = DEFAULT_TASK_VERSION,
+    sets: Sequence[str] = (),
 ) -> SweepConfig:
-    """A paper protocol for one agent+preset, on task ``version``."""
+    """A paper protocol for one agent+preset (changed by ``sets``, ``KEY=VALUE``), on task ``version``."""
     check_name(agent, "agent", "--agent")
     check_name(preset, "preset", "--preset")
+    _check_args(list(run_args), "--run-args")
     tasks = protocol_tasks(name, version)
-    return SweepConfig(f"{name}:{agent}-{preset}", grid(tasks, [agent], [preset], seeds, steps, run_args))
+    runs = grid(tasks, [agent], [preset], seeds, steps, run_args, sets, "--set")
+    return SweepConfig(f"{name}:{agent}-{runs[0].key.preset}", runs)
 
 
 _TOP_KEYS = {
-    "name", "agents", "agent", "presets", "preset", "seeds", "steps", "run_args", "grid", "runs", "task_version",
+    "name", "agents", "agent", "presets", "preset", "seeds", "steps", "run_args", "set", "grid", "runs",
+    "task_version",
 }  # fmt: skip
-_GRID_KEYS = {"tasks", "agents", "agent", "presets", "preset", "seeds", "steps", "run_args"}
-_RUN_KEYS = {"task", "agent", "preset", "seed", "seeds", "steps", "run_args"}
+_GRID_KEYS = {"tasks", "agents", "agent", "presets", "preset", "seeds", "steps", "run_args", "set"}
+_RUN_KEYS = {"task", "agent", "preset", "seed", "seeds", "steps", "run_args", "set"}
 
 
 def _unknown(table: Mapping[str, Any], allowed: set[str], where: str) -> None:
@@ -269,7 +332,7 @@ def config_from_dict(
 ) -> SweepConfig:
     """A :class:`SweepConfig` from a parsed sweep file; ``defaults`` fill keys the file leaves out.
 
-    Layout: top-level defaults (``agents``, ``presets``, ``seeds``, ``steps``, ``run_args``), then
+    Layout: top-level defaults (``agents``, ``presets``, ``seeds``, ``steps``, ``run_args``, ``set``), then
     ``[[grid]]`` tables (``tasks`` × agents × presets × seeds) and/or ``[[runs]]`` tables.
     ``task_version`` (default v1) is the version protocols and ``family:NAME`` expand to.
     """
@@ -300,6 +363,8 @@ def config_from_dict(
             parse_seeds(g.get("seeds", top.get("seeds", list(PAPER_SEEDS))), f"{where}.seeds"),
             _check_steps(g.get("steps", top.get("steps")), f"{where}.steps"),
             _check_args(g.get("run_args", top.get("run_args")), f"{where}.run_args"),
+            check_sets(g.get("set", top.get("set")), f"{where}.set"),
+            where,
         )
     for i, r in enumerate(runs_t):
         where = f"{source}: runs[{i}]"
@@ -318,6 +383,8 @@ def config_from_dict(
             parse_seeds(seeds, f"{where}.seeds"),
             _check_steps(r.get("steps", top.get("steps")), f"{where}.steps"),
             _check_args(r.get("run_args", top.get("run_args")), f"{where}.run_args"),
+            check_sets(r.get("set", top.get("set")), f"{where}.set"),
+            where,
         )
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str) or not name:
