@@ -552,3 +552,22 @@ def test_real_cli_sweep(tmp_path):
         [sys.executable, "-m", "getup_bench", "sweep", "status", str(out)], capture_output=True, text=True
     )
     assert "5/5 done, 0 running, 0 failed, 0 pending" in status.stdout
+
+
+def test_the_study_file_scales_the_recipe_by_training_robots():
+    """studies/cross-morphology-v2.toml: every run is cpu-rise with k x (300k transitions, lift off at
+    200k, selection every 20k), k the task's training robots (docs/sweeps.md states this budget)."""
+    from getup_bench.agents import get_agent
+    from getup_bench.tasks import get_spec
+
+    cfg = load_config(Path(__file__).parents[1] / "studies" / "cross-morphology-v2.toml")
+    base = get_agent("crossq").preset("cpu-rise")
+    assert len(cfg.runs) == 40
+    for run in cfg.runs:
+        k = len(get_spec(run.key.task).train_robots)
+        changed = dict(pair.split("=") for pair in run.sets)
+        steps = run.steps or base.steps
+        lift_end = int(changed.get("lift_end", base.lift_end))
+        select_every = int(changed.get("select_every", base.select_every))
+        assert (run.key.agent, run.base_preset or run.key.preset) == ("crossq", "cpu-rise")
+        assert (steps, lift_end, select_every) == (k * base.steps, k * base.lift_end, k * base.select_every)
