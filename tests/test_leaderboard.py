@@ -683,3 +683,14 @@ def test_render_plots_one_task_version(board, tmp_path, capsys):
     argv = ["leaderboard", "render", "--leaderboards", str(board), "--out", str(out), "--source", "any", "--task-version", "v2"]
     assert main(argv) == 0
     assert "## Plots (any entries, task v2)" in (out / "README.md").read_text()
+
+
+def test_scaling_k6_falls_back_to_the_loo_entry_only():
+    from getup_bench.leaderboard.render import scale_entry
+
+    loo, k6, k5 = {"id": "loo"}, {"id": "k6"}, {"id": "k5"}
+    chosen = {"GetUp-LOO-Wolfgang": loo, "GetUp-Scale-Wolfgang-k5": k5}
+    assert scale_entry(chosen, "wolfgang", "k6") is loo  # the same six training robots
+    assert scale_entry(chosen, "wolfgang", "k5") is k5 and scale_entry(chosen, "sigmaban", "k6") is None
+    assert scale_entry({**chosen, "GetUp-Scale-Wolfgang-k6": k6}, "wolfgang", "k6") is k6
+    assert scale_entry({"GetUp-LOO-Wolfgang": loo}, "wolfgang", "k4") is None

@@ -342,6 +342,27 @@ def test_report_tests_the_scaling_trend(tmp_path, write_eval):
     assert "paper (reported):" in section and "| Wolfgang | 1, 2, 3, 4, 5, 6 | 60 | +6.7 |" in section
 
 
+def test_report_draws_one_curve_for_a_schedule_scaled_by_k(tmp_path, write_eval):
+    """Runs whose preset a set table changes per k stay one agent in the trend, and the LOO run
+    stands in for k = 6 (the same training set)."""
+    cfg = config_from_dict(
+        {
+            "agent": "zero", "seeds": "0-1",
+            "grid": [
+                {"tasks": ["GetUp-Scale-Wolfgang-k1-v0"]},
+                {"tasks": ["GetUp-Scale-Wolfgang-k2-v0"], "set": {"steps": 2}},
+                {"tasks": ["GetUp-LOO-Wolfgang-v0"], "set": {"steps": 6}},
+            ],
+        },
+        "study.toml",
+    )  # fmt: skip
+    assert len({r.key.preset for r in cfg.runs}) == 3
+    run_sweep(cfg, tmp_path, workers=2, runner=Recorder(write_eval), progress=False)
+    section = (tmp_path / "report.md").read_text().split("## Scaling trend")[1]
+    assert "zero-default:" in section and "| Wolfgang | 1, 2, 6 | 6 |" in section
+    assert "zero-default+" not in section
+
+
 def test_failing_run_is_retried_then_reported(tmp_path, write_eval):
     bad = RunKey(TASKS[1], "zero", "default", 1)
     rec = Recorder(write_eval, fail={bad})

@@ -109,13 +109,22 @@ def plot_loo(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
     return data
 
 
+def scale_entry(chosen: dict[str, dict[str, Any]], target: str, key: str) -> dict[str, Any] | None:
+    """``target``'s scaling entry at ``key`` (``chosen`` keyed by base ids). At k = 6 the training
+    set is every other robot, the LOO task's: its entry stands in where the scaling task has none."""
+    entry = chosen.get(scale_task(target, key))
+    if entry is None and key == SCALING_KEYS[-1]:
+        entry = chosen.get(loo_task(target))
+    return entry
+
+
 def scaling_trend(chosen: dict[str, dict[str, Any]], target: str) -> Trend | None:
     """The trend of zero-shot success on ``target`` (pp per added training morphology) over the
     k1..k6 entries in ``chosen`` (per-seed rates; None below two k)."""
     chosen = _by_base(chosen)
     values = {}
     for k, key in enumerate(SCALING_KEYS, start=1):
-        entry = chosen.get(scale_task(target, key))
+        entry = scale_entry(chosen, target, key)
         rates = seed_rates(entry, target) if entry is not None else []
         if rates:
             values[k] = [100.0 * r for r in rates]
@@ -157,10 +166,18 @@ def plot_scaling(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
     fig, axes = plt.subplots(1, len(SCALING_TARGETS), figsize=(11, 4.2), sharey=True)
     for ax, target in zip(axes, SCALING_TARGETS, strict=True):
         ks = np.arange(1, len(SCALING_KEYS) + 1)
-        stats = np.array([_stat(chosen.get(scale_task(target, k)), target) for k in SCALING_KEYS])
+        stats = np.array([_stat(scale_entry(chosen, target, k), target) for k in SCALING_KEYS])
         ax.plot(ks, stats[:, 0], "o-", color="C0", label="k training morphologies")
+        if scale_task(target, SCALING_KEYS[-1]) not in chosen and loo_task(target) in chosen:
+            ax.annotate(
+                "LOO",
+                (len(SCALING_KEYS), stats[-1, 0]),
+                textcoords="offset points",
+                xytext=(-8, 6),
+                fontsize=7,
+            )
         for k, key in zip(ks, SCALING_KEYS, strict=True):
-            entry = chosen.get(scale_task(target, key))
+            entry = scale_entry(chosen, target, key)
             rates = 100 * np.array(seed_rates(entry, target) if entry is not None else [])
             jitter = np.linspace(-0.12, 0.12, len(rates)) if len(rates) > 1 else np.zeros(len(rates))
             ax.plot(k + jitter, rates, ".", color="C0", alpha=0.45, markersize=4,

@@ -86,21 +86,29 @@ def _results_table(
     return lines
 
 
-def _by_agent(results: dict[tuple[str, str, str], dict[str, Any]]) -> dict[str, dict[str, dict[str, Any]]]:
-    """``{"<agent>-<preset>": {task: result}}``."""
+Results = dict[tuple[str, str, str], dict[str, Any]]
+
+
+def _by_agent(
+    results: Results, bases: dict[tuple[str, str, str], str] | None = None
+) -> dict[str, dict[str, dict[str, Any]]]:
+    """``{"<agent>-<preset>": {task: result}}``. Runs whose preset was changed by a ``set`` table
+    join the group of the preset they changed (``bases``: group -> that preset), so a study whose
+    schedule grows with k draws one scaling curve; a task the group holds already keeps its label."""
     by_agent: dict[str, dict[str, dict[str, Any]]] = defaultdict(dict)
-    for (task, agent, preset), res in results.items():
-        by_agent[f"{agent}-{preset}"][task] = res
+    for (task, agent, preset), res in sorted(results.items()):
+        name = f"{agent}-{(bases or {}).get((task, agent, preset), preset)}"
+        by_agent[name if task not in by_agent[name] else f"{agent}-{preset}"][task] = res
     return by_agent
 
 
-def _trends(results: dict[tuple[str, str, str], dict[str, Any]], paper: dict[str, Any]) -> list[str]:
+def _trends(results: Results, paper: dict[str, Any], bases: dict[tuple[str, str, str], str]) -> list[str]:
     """The scaling trend (slope per added morphology, CI, p) of each agent's and the paper's k1..k6 runs."""
     try:
         from getup_bench.leaderboard.render import trend_table
     except ImportError as exc:
         return [f"_Trend skipped: {exc}._"]
-    by_agent = _by_agent(results)
+    by_agent = _by_agent(results, bases)
     lines = []
     for label, chosen in sorted(by_agent.items()):
         rows = trend_table(chosen)
@@ -113,7 +121,7 @@ def _trends(results: dict[tuple[str, str, str], dict[str, Any]], paper: dict[str
 
 
 def _plots(
-    out_dir: Path, results: dict[tuple[str, str, str], dict[str, Any]], paper: dict[str, Any]
+    out_dir: Path, results: Results, paper: dict[str, Any], bases: dict[tuple[str, str, str], str]
 ) -> list[str]:
     """LOO heat-map, scaling curves, specialist vs shared (the leaderboard's plot functions)."""
     try:
@@ -123,7 +131,7 @@ def _plots(
         from getup_bench.leaderboard.render import plot_loo, plot_scaling, plot_shared
     except ImportError as exc:
         return [f"_Plots skipped: {exc}._"]
-    by_agent = _by_agent(results)
+    by_agent = _by_agent(results, bases)
     lines = []
     for fam, fn, name, needs in (
         ("loo", plot_loo, "loo_heatmap.png", "GetUp-LOO-"),
@@ -150,6 +158,7 @@ def write_report(m: Manifest, keys: set[RunKey] | None = None) -> Path:
     c = {s: sum(r.state == s for r in recs) for s in ("done", "running", "failed", "pending")}
     durations = [r.duration_s for r in recs if r.state == "done" and r.duration_s is not None]
     groups = sorted({r.key.group for r in recs if r.state == "done"})
+    bases = {r.key.group: r.run.base_preset for r in recs if r.run.base_preset}
     results = {}
     for task, agent, preset in groups:
         path = m.out_dir / task / f"{agent}-{preset}" / "result.json"
@@ -191,7 +200,7 @@ def write_report(m: Manifest, keys: set[RunKey] | None = None) -> Path:
             "`<task>/<agent>-<preset>/result.json`.",
             "",
         ]
-        trends = _trends(results, paper)
+        trends = _trends(results, paper, bases)
         if trends:
             lines += [
                 "## Scaling trend",
@@ -201,7 +210,7 @@ def write_report(m: Manifest, keys: set[RunKey] | None = None) -> Path:
                 "",
                 *trends,
             ]
-        plots = _plots(m.out_dir, results, paper)
+        plots = _plots(m.out_dir, results, paper, bases)
         if plots:
             lines += ["## Plots", "", *[p + "\n" for p in plots]]
     else:
