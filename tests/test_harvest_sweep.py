@@ -1,0 +1,57 @@
+"""tools/harvest_sweep.py: a sweep's finished seeds copied into the repository, once, never lost."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+TOOL = Path(__file__).resolve().parents[1] / "tools" / "harvest_sweep.py"
+
+
+@pytest.fixture(scope="module")
+def tool():
+    spec = importlib.util.spec_from_file_location("harvest_sweep", TOOL)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _sweep(out: Path, seeds: str) -> None:
+    f = out.parent / "one.toml"
+    f.write_text('[[grid]]\ntasks = ["GetUp-Bez1-v0"]\n')
+    argv = [sys.executable, "-m", "getup_bench", "sweep", str(f), "--agent", "zero", "--seeds", seeds,
+            "--out", str(out), "--run-args=--eval-episodes 2 --no-progress", "--no-progress"]  # fmt: skip
+    subprocess.run(argv, check=True, capture_output=True, timeout=300)
+
+
+def test_copies_finished_seeds_once_and_suggests_the_submission(tool, tmp_path, capsys, monkeypatch):
+    sweep, dest = tmp_path / "sweep", tmp_path / "dest"
+    _sweep(sweep, "0")
+    monkeypatch.setattr(tool.store, "all_entries", lambda d: [])
+    assert tool.main([str(sweep), "--dest", str(dest)]) == 0
+    group = dest / "GetUp-Bez1-v0" / "zero-default"
+    assert sorted(p.name for p in (group / "seed-0").iterdir()) == ["eval.json", "policy.onnx", "train.json"]
+    assert json.loads((group / "result.json").read_text())["summary"]["bez1"]["n_seeds"] == 1
+    assert f"getup-bench submit {group / 'result.json'} --policies {group}" in capsys.readouterr().out
+    # nothing new: nothing rewritten, no submission suggested
+    stamp = (group / "result.json").stat().st_mtime_ns
+    assert tool.main([str(sweep), "--dest", str(dest)]) == 0
+    assert "0 file(s) new or changed" in capsys.readouterr().out and (group / "result.json").stat().st_mtime_ns == stamp
+    # a second seed: the merged result grows, and the entry holding seed 0 alone is to be replaced
+    _sweep(sweep, "0-1")
+    entry = {"task": {"id": "GetUp-Bez1-v0"}, "agent": {"preset": "default"}, "seeds": [{"seed": 0}], "entry_id": "ab12cd34"}
+    monkeypatch.setattr(tool.store, "all_entries", lambda d: [entry])
+    assert tool.main([str(sweep), "--dest", str(dest)]) == 0
+    assert "--replaces ab12cd34" in capsys.readouterr().out
+    assert json.loads((group / "result.json").read_text())["summary"]["bez1"]["n_seeds"] == 2
+
+
+def test_no_sweep_is_a_one_line_error(tool, tmp_path, capsys):
+    assert tool.main([str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("harvest_sweep: no sweep in") and "\n" not in err

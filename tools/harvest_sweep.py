@@ -1,0 +1,100 @@
+"""Copy a sweep's finished seeds into the repository, so that a long study loses nothing when stopped.
+
+    python tools/harvest_sweep.py runs/study --dest docs/data/runs
+
+For every task+agent+preset of the sweep with finished seeds it re-merges the finished seeds into
+``result.json`` and copies that, ``run.json`` and each finished seed's ``eval.json``, ``train.json``
+and ``policy.onnx`` to ``DEST/<task>/<agent>-<preset>/``. Files already there with the same bytes
+are left alone (the merged result is copied only with new seeds); nothing is deleted, and a seed is
+copied only once its evaluation is complete.
+It then prints the `getup-bench submit` command for each group that gained seeds, with
+``--replaces`` naming the group's entry already on the leaderboards (its seeds are a subset).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+from getup_bench.leaderboard import store
+from getup_bench.results import ResultError
+from getup_bench.sweep.collect import is_finished, merge_groups
+from getup_bench.sweep.manifest import Manifest, ManifestError
+from getup_bench.sweep.spec import RunKey
+
+SEED_FILES = ("eval.json", "train.json", "policy.onnx")
+
+
+def _copy(src: Path, dst: Path) -> bool:
+    """Copy ``src`` to ``dst`` (written beside, then renamed) unless ``dst`` has the same bytes."""
+    if dst.exists() and dst.read_bytes() == src.read_bytes():
+        return False
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dst.with_name(dst.name + ".tmp")
+    shutil.copyfile(src, tmp)
+    tmp.replace(dst)
+    return True
+
+
+def _entry_with_seeds(task: str, preset: str, seeds: set[int], leaderboards: Path) -> str | None:
+    """The id of a submitted entry of ``task`` and ``preset`` whose seeds are a subset of ``seeds``."""
+    for e in store.all_entries(leaderboards):
+        got = {s["seed"] for s in e.get("seeds", [])}
+        if e["task"]["id"] == task and e["agent"]["preset"] == preset and got and got < seeds:
+            return e["entry_id"]
+    return None
+
+
+def harvest(sweep: Path, dest: Path, leaderboards: Path) -> list[str]:
+    """Copy the finished seeds; returns the submit commands of the groups that changed."""
+    m = Manifest.load(sweep)
+    done: dict[tuple[str, str, str], list[RunKey]] = defaultdict(list)
+    for key in m.records:
+        if is_finished(key, sweep):
+            done[key.group].append(key)
+    merged = merge_groups([k for keys in done.values() for k in keys], sweep)
+    commands = []
+    for group, keys in sorted(done.items()):
+        task, agent, preset = group
+        src, out = keys[0].group_dir(sweep), dest / task / f"{agent}-{preset}"
+        changed = [name for name in ("run.json",) if _copy(src / name, out / name)]
+        for k in sorted(keys):
+            for name in SEED_FILES:
+                if (src / f"seed-{k.seed}" / name).exists() and _copy(
+                    src / f"seed-{k.seed}" / name, out / f"seed-{k.seed}" / name
+                ):
+                    changed.append(f"seed-{k.seed}/{name}")
+        seeds_changed = any(c.startswith("seed-") for c in changed)
+        # a re-merge differs in its time stamp alone: copy it only with new seeds
+        if (seeds_changed or not (out / "result.json").exists()) and _copy(merged[group], out / "result.json"):
+            changed.append("result.json")
+        seeds = sorted(k.seed for k in keys)
+        print(f"{task} {agent}-{preset}: seeds {seeds}, {len(changed)} file(s) new or changed")
+        if seeds_changed:
+            replaces = _entry_with_seeds(task, preset, set(seeds), leaderboards)
+            cmd = f"getup-bench submit {out / 'result.json'} --policies {out} --name NAME"
+            commands.append(cmd + (f" --replaces {replaces}" if replaces else ""))
+    return commands
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("sweep", type=Path, help="the sweep folder (holds sweep.json)")
+    ap.add_argument("--dest", type=Path, default=Path("docs/data/runs"), help="default docs/data/runs")
+    ap.add_argument("--leaderboards", type=Path, default=store.default_dir(), help="default: leaderboards/")
+    args = ap.parse_args(argv)
+    try:
+        commands = harvest(args.sweep, args.dest, args.leaderboards)
+    except (ManifestError, ResultError, OSError) as exc:
+        print(f"harvest_sweep: {exc}", file=sys.stderr)
+        return 2
+    for cmd in commands:
+        print(cmd)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
