@@ -490,6 +490,26 @@ def test_render_shows_reported_rows(board, tmp_path, capsys):
         assert img[..., :3].std() > 0.1  # not blank
     schema = json.loads((out / "schema" / "leaderboard.schema.json").read_text())
     assert schema == store.leaderboard_schema()
+    assert "Plots (measured" not in readme and not (out / "plots" / "measured-v2").exists()
+
+
+def test_render_draws_measured_v2_entries_beside_the_paper(board, tmp_path, capsys):
+    """Submitted v2 entries get their own plots and scaling trend (the LOO entry as k = 6)."""
+    for task, rates in (("GetUp-LOO-Wolfgang-v2", (0.6, 0.7, 0.8)), ("GetUp-Scale-Wolfgang-k1-v2", (0.1, 0.2))):
+        res = make_result(tmp_path / f"{task}.json", rates=rates, task=task)
+        assert main(["submit", str(res), "--name", "me", "--leaderboards", str(board), "--no-render"]) == 0
+    out = tmp_path / "site"
+    assert main(["leaderboard", "render", "--leaderboards", str(board), "--out", str(out)]) == 0
+    readme = (out / "README.md").read_text()
+    measured, paper = readme.index("## Plots (measured entries, task v2)"), readme.index("## Plots (reported")
+    assert measured < paper and "plots/measured-v2/loo_heatmap.png" in readme
+    trend = readme[readme.index("Scaling trend (measured entries, task v2)") :]
+    assert "| Wolfgang | 1, 6 | 5 | +11.0 |" in trend
+    assert "Scaling trend (reported entries, task v1)" in trend  # the paper's follows
+    for name in ("loo_heatmap.png", "scaling.png", "specialist_vs_shared.png"):
+        assert (out / "plots" / "measured-v2" / name).stat().st_size > 10_000
+    page = (out / "index.html").read_text()
+    assert page.count("<img") == 6 and "Plots (measured entries, task v2)" in page
 
 
 def test_committed_leaderboards_are_current():

@@ -237,7 +237,10 @@ def plot_shared(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
         st = np.array([_stat(get(r), r) for r in ROBOTS])
         err = np.nan_to_num(np.stack([st[:, 0] - st[:, 1], st[:, 2] - st[:, 0]]))
         off = (i - (len(series) - 1) / 2) * width
-        ax.bar(x + off, np.nan_to_num(st[:, 0]), width, yerr=err, capsize=3, color=color, label=label)
+        have = ~np.isnan(st[:, 0])
+        ax.bar((x + off)[have], st[have, 0], width, yerr=err[:, have], capsize=3, color=color, label=label)
+        for j in np.flatnonzero(~have):  # no entry: say so rather than draw a zero
+            ax.text(j + off, 1.5, "n/a", ha="center", va="bottom", rotation=90, fontsize=7, color="#666666")
         if task is None:
             continue
         for j, r in enumerate(ROBOTS):
@@ -245,6 +248,7 @@ def plot_shared(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
             if p is not None and p < 0.05:
                 ax.text(j + off, min(np.nan_to_num(st[j, 2]) + 2, 103), "*", ha="center", fontsize=12)
     ax.set_xticks(x, [token(r) + ("\n(LOO zero-shot)" if r == "wolfgang" else "") for r in ROBOTS])
+    ax.set_xlim(-0.5, len(ROBOTS) - 0.5)
     ax.set_ylim(0, 110)
     ax.set_ylabel("success %")
     ax.set_title(f"{title}: specialist vs shared policy (95% CI; * Welch p<0.05)", fontsize=10)
@@ -255,19 +259,34 @@ def plot_shared(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
     return data
 
 
+MEASURED_VERSION = "v2"  # the measured plots drawn beside the paper's: the benchmark's current task
+MEASURED_DIR = f"measured-{MEASURED_VERSION}"
+
+
 def render_plots(
-    entries: list[dict[str, Any]], out: Path, source: str = "reported", version: str = "v1"
+    entries: list[dict[str, Any]],
+    out: Path,
+    source: str = "reported",
+    version: str = "v1",
+    folder: str = "plots",
+    prefix: str = "",
 ) -> dict[str, Path]:
+    """The three plots of the best ``source`` entries of task ``version`` in ``out/folder``
+    (returned keyed ``prefix + loo|scaling|shared``)."""
     import matplotlib
 
     matplotlib.use("Agg")
     chosen = pick(entries, source, version)
-    title = {"reported": "Paper (reported)", "any": "Best entries"}.get(source, f"{source.title()} entries")
-    title += f", task {version}"
+    names = {"reported": "Paper (reported)", "any": "Best entries", "submitted": "Measured entries"}
+    title = names.get(source, f"{source.title()} entries") + f", task {version}"
     paths = {}
     for key, fn in (("loo", plot_loo), ("scaling", plot_scaling), ("shared", plot_shared)):
-        paths[key] = _write_if_changed(out / "plots" / PLOTS[key], fn(chosen, title))
+        paths[prefix + key] = _write_if_changed(out / folder / PLOTS[key], fn(chosen, title))
     return paths
+
+
+def has_measured(entries: list[dict[str, Any]], version: str = MEASURED_VERSION) -> bool:
+    return bool(pick(entries, "submitted", version))
 
 
 def _write_if_changed(path: Path, data: bytes) -> Path:
@@ -285,7 +304,22 @@ FAMILY_TITLES = {
 }
 
 
-def readme(boards: dict[str, dict[str, Any]], source: str, version: str = "v1") -> str:
+def _plot_links(folder: str) -> list[str]:
+    return [
+        f"![LOO heat-map]({folder}/{PLOTS['loo']})",
+        "",
+        f"![Morphology scaling]({folder}/{PLOTS['scaling']})",
+        "",
+        f"![Specialist vs shared]({folder}/{PLOTS['shared']})",
+        "",
+    ]
+
+
+def readme(
+    boards: dict[str, dict[str, Any]], source: str, version: str = "v1", with_measured: bool = False
+) -> str:
+    """The leaderboards' README; ``with_measured``: with the measured plots and scaling trend of
+    task MEASURED_VERSION beside the ``source`` ones."""
     specialists = boards["specialist"]["entries"]
     parts = [
         "# getup-bench leaderboards",
@@ -307,15 +341,16 @@ def readme(boards: dict[str, dict[str, Any]], source: str, version: str = "v1") 
         "  of every evaluation bank, the pinned banks); others are *provisional* with the reasons shown.",
         "  *budget*: median env steps and wall time per seed, and the hardware. Rules: docs/submitting.md.",
         "",
-        f"## Plots ({source} entries, task {version})",
-        "",
-        f"![LOO heat-map](plots/{PLOTS['loo']})",
-        "",
-        f"![Morphology scaling](plots/{PLOTS['scaling']})",
-        "",
-        f"![Specialist vs shared](plots/{PLOTS['shared']})",
-        "",
     ]
+    if with_measured:
+        parts += [
+            f"## Plots (measured entries, task {MEASURED_VERSION})",
+            "",
+            "The best submitted or verified entry of each task; the paper's own figures follow.",
+            "",
+            *_plot_links(f"plots/{MEASURED_DIR}"),
+        ]
+    parts += [f"## Plots ({source} entries, task {version})", "", *_plot_links("plots")]
     for family, board in boards.items():
         parts += [f"## {FAMILY_TITLES[family]}", ""]
         measured, reported = tables.sections(board["entries"])
@@ -328,15 +363,17 @@ def readme(boards: dict[str, dict[str, Any]], source: str, version: str = "v1") 
             parts += ["", "Reported (publications; not ranked against measured entries):", ""]
             parts.append(tables.format_rows(tables.rows_for(reported, specialists), "markdown"))
         if family == "scale":
-            trends = trend_table(pick(board["entries"], source, version))
-            if trends:
-                parts += [
-                    "",
-                    f"Scaling trend ({source} entries, task {version}): least-squares slope of the per-seed zero-shot",
-                    "rates against k; 95 % CI by bootstrap over seeds within each k; p: one-sided t-test of slope > 0.",
-                    "",
-                    *trends,
-                ]
+            shown = [("submitted", MEASURED_VERSION, "measured")] if with_measured else []
+            for src, ver, what in [*shown, (source, version, source)]:
+                trends = trend_table(pick(board["entries"] + boards.get("loo", {}).get("entries", []), src, ver))
+                if trends:
+                    parts += [
+                        "",
+                        f"Scaling trend ({what} entries, task {ver}): least-squares slope of the per-seed zero-shot",
+                        "rates against k; 95 % CI by bootstrap over seeds within each k; p: one-sided t-test of slope > 0.",
+                        "",
+                        *trends,
+                    ]
         parts.append("")
     return "\n".join(parts)
 
@@ -358,7 +395,11 @@ def render_all(
     boards = store.load_all(directory)
     entries = [e for b in boards.values() for e in b["entries"]]
     paths = render_plots(entries, out, source, version)
-    atomic_write_text(out / "README.md", readme(boards, source, version))
+    # beside the paper's figures, the measured entries of the current task
+    with_measured = source == "reported" and has_measured(entries)
+    if with_measured:
+        paths |= render_plots(entries, out, "submitted", MEASURED_VERSION, f"plots/{MEASURED_DIR}", "measured_")
+    atomic_write_text(out / "README.md", readme(boards, source, version, with_measured))
     paths["readme"] = out / "README.md"
     paths["html"] = _write_if_changed(out / "index.html", render_html(boards, paths, f"{source}, task {version}").encode())
     for name, schema in (

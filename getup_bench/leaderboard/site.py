@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from getup_bench.leaderboard import store, tables
-from getup_bench.leaderboard.render import FAMILY_TITLES, PLOTS
+from getup_bench.leaderboard.render import FAMILY_TITLES, MEASURED_VERSION, PLOTS
 from getup_bench.results import seed_rates
 
 COLUMNS = ("task", "#", "entry", "status", "submitter", "agent", "mean %", "95% CI", "seeds", "per-seed %",
@@ -111,9 +111,13 @@ def render_html(boards: dict[str, dict[str, Any]], plots: dict[str, Path], sourc
         if reported:
             parts += ["<h3>Reported (publications; not ranked against measured entries)</h3>",
                       _table(reported, specialists)]  # fmt: skip
-    parts.append(f"<h2>Plots ({escape(source)} entries)</h2>")
-    for key in PLOTS:
-        if key in plots and Path(plots[key]).is_file():
+    sets = [("measured_", f"measured entries, task {MEASURED_VERSION}"), ("", f"{source} entries")]
+    for prefix, what in sets:
+        shown = [prefix + key for key in PLOTS if prefix + key in plots and Path(plots[prefix + key]).is_file()]
+        if not shown:
+            continue
+        parts.append(f"<h2>Plots ({escape(what)})</h2>")
+        for key in shown:
             data = base64.b64encode(Path(plots[key]).read_bytes()).decode()
             parts.append(f'<img alt="{escape(key)} plot" src="data:image/png;base64,{data}">')
     parts += [f"<script>{SCRIPT}</script>", "</body></html>", ""]
