@@ -191,6 +191,9 @@ def test_sweep_file_grid_and_runs(tmp_path):
         {"grid": [{"tasks": ["GetUp-Bez1-v0"]}], "seeds": [3]}, "x", {"agent": "zero", "seeds": [0, 1]}
     )
     assert [r.key for r in cfg2.runs] == [RunKey("GetUp-Bez1-v0", "zero", "default", 3)]
+    # no preset named: each agent's own default
+    cfg3 = config_from_dict({"agents": ["crossq", "fastsac"], "seeds": 0, "grid": [{"tasks": ["GetUp-Bez1-v0"]}]}, "x")
+    assert [r.key.preset for r in cfg3.runs] == ["paper", "gpu"]
 
 
 @pytest.mark.parametrize(

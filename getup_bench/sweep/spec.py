@@ -18,6 +18,7 @@ PROTOCOLS: dict[str, tuple[str, ...]] = {
 }
 PAPER_SEEDS = tuple(range(10))
 DEFAULT_PRESET = "default"
+AGENT_DEFAULT = ""  # a sweep file that names no preset: each agent's default preset
 _AGENT_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+]*$")  # no "-": it joins agent and preset in paths
 _PRESET_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 
@@ -245,14 +246,25 @@ def grid(
 ) -> list[Run]:
     """Every combination task × agent × preset × seed (``sets``: ``--set`` pairs for every run)."""
     sets = tuple(sets)
-    labels = {(a, p): preset_label(a, p, sets, where) for a in agents for p in presets}
+    named = {(a, p): _agent_default_preset(a) if p == AGENT_DEFAULT else p for a in agents for p in presets}
+    labels = {ap: preset_label(ap[0], p, sets, where) for ap, p in named.items()}
     return [
-        Run(RunKey(t, a, labels[a, p], int(s)), steps, tuple(run_args), p if sets else None, sets)
+        Run(RunKey(t, a, labels[a, p], int(s)), steps, tuple(run_args), named[a, p] if sets else None, sets)
         for t in tasks
         for a in agents
         for p in presets
         for s in seeds
     ]
+
+
+def _agent_default_preset(agent: str) -> str:
+    """The agent's own default preset (an unknown agent keeps "default"; the CLI names it)."""
+    from getup_bench.agents import AgentError, get_agent
+
+    try:
+        return get_agent(agent).default_preset
+    except AgentError:
+        return DEFAULT_PRESET
 
 
 def protocol_config(
@@ -302,7 +314,7 @@ def _names(table: Mapping[str, Any], plural: str, defaults: Mapping[str, Any], w
                 raise SweepConfigError(f"{src_where}: {plural} is a non-empty list of names")
             return [check_name(v, singular, f"{src_where}.{plural}") for v in raw]
     if plural == "presets":
-        return [DEFAULT_PRESET]
+        return [AGENT_DEFAULT]
     raise SweepConfigError(f"{where}: no {singular} given (set {plural} = [...] here or at the top level)")
 
 
