@@ -366,6 +366,13 @@ def test_report_draws_one_curve_for_a_schedule_scaled_by_k(tmp_path, write_eval)
     assert "zero-default+" not in section
 
 
+def test_runs_start_in_the_order_the_file_lists_them(tmp_path, write_eval):
+    data = {"agent": "zero", "seeds": "1", "grid": [{"tasks": ["GetUp-Wolfgang-v0", "GetUp-Bez1-v0"]}]}
+    rec = Recorder(write_eval)
+    run_sweep(config_from_dict(data, "order.toml"), tmp_path, workers=1, runner=rec, progress=False, report=False)
+    assert [k.task for k in rec.calls] == ["GetUp-Wolfgang-v0", "GetUp-Bez1-v0"]
+
+
 def test_failing_run_is_retried_then_reported(tmp_path, write_eval):
     bad = RunKey(TASKS[1], "zero", "default", 1)
     rec = Recorder(write_eval, fail={bad})

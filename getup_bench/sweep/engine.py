@@ -248,6 +248,8 @@ def run_sweep(
         m = Manifest.open(out_dir, config)
         keys = {r.key for r in config.runs}
         todo, skipped = reconcile(m, keys, retry_failed)
+        order = {r.key: i for i, r in enumerate(config.runs)}
+        todo.sort(key=lambda rec: order[rec.key])  # in the order the sweep file lists them
         m.save()
         ran, failed = 0, []
         if todo:
