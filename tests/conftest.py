@@ -1,14 +1,34 @@
 from __future__ import annotations
 
+import importlib.util
 import os
+import sys
 from pathlib import Path
 
 import pytest
+
+REPO = Path(__file__).resolve().parents[1]
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 UHG_DIR = SHARED / "robots" / "uhg"
 FIGURES = SHARED / "reference" / "robot-figures.json"
 PAPER_RESULTS = SHARED / "reference" / "paper-results.json"
+
+
+def load_repo_script(relative: str):
+    """A script of the repository (``tools/x.py``, ``benchmarks/y.py``) imported as a module."""
+    path = REPO / relative
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="session")
+def load_script():
+    """:func:`load_repo_script`, for fixtures that load a tool."""
+    return load_repo_script
 
 
 @pytest.fixture(scope="session")

@@ -3,10 +3,7 @@ named, and the bank mapping puts the official model in the same pose."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from collections import Counter
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -14,17 +11,12 @@ import pytest
 
 from getup_bench.tasks.banks import Bank
 
-TOOL = Path(__file__).resolve().parents[1] / "tools" / "bez2_swaps.py"
 BOX, CAPSULE, MESH = mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_MESH
 
 
 @pytest.fixture(scope="module")
-def swaps():
-    spec = importlib.util.spec_from_file_location("bez2_swaps", TOOL)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # for its dataclass
-    spec.loader.exec_module(module)
-    return module
+def swaps(load_script):
+    return load_script("tools/bez2_swaps.py")
 
 
 @pytest.fixture(scope="module")

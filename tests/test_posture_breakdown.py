@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
@@ -11,15 +10,10 @@ import pytest
 from getup_bench.agents.baselines import ZeroPolicy
 from getup_bench.tasks.banks import POSTURES
 
-TOOL = Path(__file__).resolve().parents[1] / "tools" / "posture_breakdown.py"
-
 
 @pytest.fixture(scope="module")
-def tool():
-    spec = importlib.util.spec_from_file_location("posture_breakdown", TOOL)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def tool(load_script):
+    return load_script("tools/posture_breakdown.py")
 
 
 def test_counts_every_evaluation_state_once(tool, tmp_path, capsys):
