@@ -39,9 +39,9 @@ def _copy(src: Path, dst: Path) -> bool:
     return True
 
 
-def _entry_with_seeds(task: str, preset: str, seeds: set[int], leaderboards: Path) -> str | None:
-    """The id of a submitted entry of ``task`` and ``preset`` whose seeds are a subset of ``seeds``."""
-    for e in store.all_entries(leaderboards):
+def _entry_with_seeds(task: str, preset: str, seeds: set[int], entries: list[dict]) -> str | None:
+    """The id of an entry of ``task`` and ``preset`` whose seeds are a subset of ``seeds``."""
+    for e in entries:
         got = {s["seed"] for s in e.get("seeds", [])}
         if e["task"]["id"] == task and e["agent"]["preset"] == preset and got and got < seeds:
             return e["entry_id"]
@@ -56,6 +56,7 @@ def harvest(sweep: Path, dest: Path, leaderboards: Path) -> list[str]:
         if is_finished(key, sweep):
             done[key.group].append(key)
     merged = merge_groups([k for keys in done.values() for k in keys], sweep)
+    entries = store.all_entries(leaderboards)
     commands = []
     for group, keys in sorted(done.items()):
         task, agent, preset = group
@@ -74,7 +75,7 @@ def harvest(sweep: Path, dest: Path, leaderboards: Path) -> list[str]:
         seeds = sorted(k.seed for k in keys)
         print(f"{task} {agent}-{preset}: seeds {seeds}, {len(changed)} file(s) new or changed")
         if seeds_changed:
-            replaces = _entry_with_seeds(task, preset, set(seeds), leaderboards)
+            replaces = _entry_with_seeds(task, preset, set(seeds), entries)
             cmd = f"getup-bench submit {out / 'result.json'} --policies {out} --name NAME"
             commands.append(cmd + (f" --replaces {replaces}" if replaces else ""))
     return commands

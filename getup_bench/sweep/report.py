@@ -98,7 +98,7 @@ def _by_agent(
     by_agent: dict[str, dict[str, dict[str, Any]]] = defaultdict(dict)
     for (task, agent, preset), res in sorted(results.items()):
         name = f"{agent}-{(bases or {}).get((task, agent, preset), preset)}"
-        by_agent[name if task not in by_agent[name] else f"{agent}-{preset}"][task] = res
+        by_agent[name if task not in by_agent.get(name, {}) else f"{agent}-{preset}"][task] = res
     return by_agent
 
 
