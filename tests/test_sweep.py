@@ -587,7 +587,8 @@ def test_real_cli_sweep(tmp_path):
 
 def test_the_study_file_scales_the_recipe_by_training_robots():
     """studies/cross-morphology-v2.toml: every run is cpu-rise with k x (300k transitions, lift off at
-    200k, selection every 20k), k the task's training robots (docs/sweeps.md states this budget)."""
+    200k, selection every 20k, a 200k replay buffer), k the task's training robots (docs/sweeps.md
+    states this budget)."""
     from getup_bench.agents import get_agent
     from getup_bench.tasks import get_spec
 
@@ -600,5 +601,8 @@ def test_the_study_file_scales_the_recipe_by_training_robots():
         steps = run.steps or base.steps
         lift_end = int(changed.get("lift_end", base.lift_end))
         select_every = int(changed.get("select_every", base.select_every))
+        buffer_size = int(changed.get("buffer_size", base.buffer_size))
         assert (run.key.agent, run.base_preset or run.key.preset) == ("crossq", "cpu-rise")
-        assert (steps, lift_end, select_every) == (k * base.steps, k * base.lift_end, k * base.select_every)
+        assert (steps, lift_end, select_every, buffer_size) == (
+            k * base.steps, k * base.lift_end, k * base.select_every, k * base.buffer_size
+        ), run.key.label
