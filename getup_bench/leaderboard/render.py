@@ -247,7 +247,8 @@ def plot_shared(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
             p = _p(chosen.get(task), chosen.get(specialist_task(r)), r)
             if p is not None and p < 0.05:
                 ax.text(j + off, min(np.nan_to_num(st[j, 2]) + 2, 103), "*", ha="center", fontsize=12)
-    ax.set_xticks(x, [token(r) + ("\n(LOO zero-shot)" if r == "wolfgang" else "") for r in ROBOTS])
+    zero_shot = any(task == SHARED_TASK for task, _, _ in series)
+    ax.set_xticks(x, [token(r) + ("\n(LOO zero-shot)" if zero_shot and r == "wolfgang" else "") for r in ROBOTS])
     ax.set_xlim(-0.5, len(ROBOTS) - 0.5)
     ax.set_ylim(0, 110)
     ax.set_ylabel("success %")
