@@ -1,0 +1,75 @@
+"""The reference pages' relative links lead somewhere: the file exists and so does the heading."""
+
+from __future__ import annotations
+
+import functools
+import re
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parents[1]
+PAGES = sorted([ROOT / "README.md", ROOT / "leaderboards" / "README.md", *(ROOT / "docs").glob("*.md")])
+LINK = re.compile(r"\]\(([^)\s]+)\)|<img [^>]*src=\"([^\"]+)\"")
+FENCE = re.compile(r"^(```|~~~).*?^\1", re.M | re.S)
+
+
+@functools.cache
+def slugs(page: Path) -> set[str]:
+    """GitHub's heading anchors: lower case, punctuation dropped, spaces to '-', repeats numbered."""
+    seen: Counter[str] = Counter()
+    out = set()
+    for line in FENCE.sub("", page.read_text()).splitlines():
+        if not line.startswith("#"):
+            continue
+        text = line.lstrip("#").strip().lower()
+        slug = re.sub(r"[^\w\- ]", "", text).replace(" ", "-")
+        out.add(f"{slug}-{seen[slug]}" if seen[slug] else slug)
+        seen[slug] += 1
+    return out
+
+
+def links(page: Path) -> list[str]:
+    text = FENCE.sub("", page.read_text())
+    return [a or b for a, b in LINK.findall(text)]
+
+
+def broken_links(page: Path) -> list[str]:
+    """The relative links of ``page`` whose file or heading is missing (web links are not checked)."""
+    broken = []
+    for link in links(page):
+        if re.match(r"[a-z]+:", link):
+            continue
+        path, _, anchor = link.partition("#")
+        target = (page.parent / path).resolve() if path else page
+        if not target.exists():
+            broken.append(f"{link}: no such file")
+        elif anchor and target.suffix == ".md" and anchor not in slugs(target):
+            broken.append(f"{link}: no heading with that anchor")
+    return broken
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_relative_links_resolve(page: Path):
+    broken = broken_links(page)
+    assert not broken, f"{page.relative_to(ROOT)}:\n  " + "\n  ".join(broken)
+
+
+def test_a_missing_file_or_heading_is_found(tmp_path: Path):
+    (tmp_path / "other.md").write_text("# Other page\n\n## A `code` heading (v2)\n")
+    page = tmp_path / "page.md"
+    page.write_text(
+        "# Page\n[ok](other.md#a-code-heading-v2) [ok](#page) [web](https://example.org/x#y)\n"
+        "[gone](missing.md) [wrong](other.md#a-heading) <img src=\"img.png\">\n"
+        "```\n[in code](nowhere.md)\n```\n"
+    )
+    assert broken_links(page) == [
+        "missing.md: no such file", "other.md#a-heading: no heading with that anchor", "img.png: no such file"
+    ]
+
+
+def test_slugs_follow_github():
+    page = ROOT / "docs" / "results.md"
+    assert "the-rise-starts-on-wolfgang-crossq---preset-cpu-rise-getup-wolfgang-v2" in slugs(page)
+    assert "the-cross-morphology-study-task-v2" in slugs(page)
