@@ -1293,3 +1293,21 @@ def test_two_pass_batch_renorm_matches_sb3_contrib_and_is_what_crossq_trains_wit
     assert layers and all(type(m) is TwoPassBatchRenorm1d for m in layers)
     loaded = get_agent("crossq").policy_class.load(tmp_path / "checkpoint.zip")
     assert all(type(m) is TwoPassBatchRenorm1d for m in loaded.model.policy.modules() if isinstance(m, BatchRenorm1d))
+
+
+def test_progress_in_a_log_file_is_plain_lines(capsys):
+    """Off a terminal (a sweep's or nohup's log) progress is one readable line per interval, not a
+    tqdm bar redrawn with carriage returns."""
+    from getup_bench.agents.base import ProgressBar
+
+    bar = ProgressBar(1000, "crossq seed 1", initial=200, log_every_s=0.0)
+    bar.update(300, np.array([True, False]))
+    bar.update(500)
+    bar.close()
+    err = capsys.readouterr().err
+    lines = err.splitlines()
+    assert "\r" not in err and len(lines) == 2, err
+    assert lines[0].startswith("crossq seed 1: 500/1000 steps (50%), ") and lines[0].endswith("2 episodes, success 50%")
+    assert lines[1].startswith("crossq seed 1: 1000/1000 steps (100%), ")
+    ProgressBar(1000, "off", enabled=False, log_every_s=0.0).update(10)
+    assert capsys.readouterr().err == ""

@@ -19,6 +19,8 @@ import json
 import math
 import os
 import re
+import sys
+import time
 import types
 import typing
 import warnings
@@ -527,13 +529,19 @@ def export_torch_onnx(module: Any, path: str | os.PathLike) -> Path:
 
 
 class ProgressBar:
-    """tqdm bar over environment steps with steps/s and the success rate of the last 100 episodes."""
+    """Progress over environment steps with steps/s and the success rate of the last 100 episodes:
+    a tqdm bar on a terminal, else (a log file) one plain line every ``log_every_s`` seconds."""
 
-    def __init__(self, total: int, desc: str, enabled: bool = True, initial: int = 0):
+    def __init__(
+        self, total: int, desc: str, enabled: bool = True, initial: int = 0, log_every_s: float = 60.0
+    ):
         self.window: collections.deque[bool] = collections.deque(maxlen=100)
         self.episodes = 0
         self.bar = None
-        if enabled:
+        self.desc, self.total, self.done = desc, total, initial
+        self.log_every_s = log_every_s if enabled and not sys.stderr.isatty() else None
+        self._mark = (time.monotonic(), initial)
+        if enabled and self.log_every_s is None:
             from tqdm import tqdm
 
             self.bar = tqdm(total=total, initial=initial, desc=desc, unit="step", dynamic_ncols=True)
@@ -543,12 +551,24 @@ class ProgressBar:
         if successes is not None and len(successes):
             self.window.extend(bool(s) for s in np.asarray(successes).ravel())
             self.episodes += len(successes)
+        self.done += steps
         if self.bar is not None:
             self.bar.update(steps)
             if self.window:
                 self.bar.set_postfix(
                     success=f"{self.success_rate:.0%}", episodes=self.episodes, refresh=False
                 )
+        elif self.log_every_s is not None:
+            now = time.monotonic()
+            if now - self._mark[0] >= self.log_every_s:
+                rate = (self.done - self._mark[1]) / (now - self._mark[0])
+                success = f", success {self.success_rate:.0%}" if self.window else ""
+                print(
+                    f"{self.desc}: {self.done}/{self.total} steps ({self.done / max(self.total, 1):.0%}), "
+                    f"{rate:.0f} steps/s, {self.episodes} episodes{success}",
+                    file=sys.stderr, flush=True,
+                )  # fmt: skip
+                self._mark = (now, self.done)
 
     @property
     def success_rate(self) -> float:
