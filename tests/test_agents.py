@@ -9,6 +9,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -1228,6 +1230,20 @@ def test_run_result_holds_every_finished_seed_and_recovers_from_kills(tiny_prese
     assert record["git_commits"] == ["a" * 40, here]
     assert json.loads((root / "seed-0" / "train.json").read_text())["git_commits"] == [here]
     assert not (root / "seed-2" / "training.json").exists()
+    # one with the start recorded counts each killed attempt's time up to its last checkpoint
+    assert main([*argv, "--seeds", "3"]) == 0
+    sd = root / "seed-3"
+    for name in ("policy.onnx", "policy.zip", "eval.json", "train.json"):
+        (sd / name).unlink()
+    started = time.time() - 100.0
+    (sd / "training.json").write_text(json.dumps({"started": started, "trained_s": 5.0, "git_commits": []}))
+    (sd / "checkpoint.stamp").write_bytes(b"")
+    for saved in sd.glob("checkpoint*"):  # as if the killed attempt saved its last checkpoint 7 s in
+        os.utime(saved, (started + 7.0, started + 7.0))
+    t0 = time.time()
+    assert main([*argv, "--seeds", "3"]) == 0
+    wall = json.loads((sd / "train.json").read_text())["train_wall_time_s"]
+    assert 12.0 <= wall <= 12.0 + (time.time() - t0)
     # a damaged eval.json is named, with the fix
     (root / "seed-0" / "eval.json").write_text('{"seed": 0')
     assert main([*argv, "--seeds", "0"]) == 2

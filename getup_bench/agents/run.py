@@ -176,6 +176,18 @@ def _attempt_commits(attempt: Path) -> list[str]:
     return [c for c in commits if isinstance(c, str)] if isinstance(commits, list) else []
 
 
+def _attempt_trained_s(attempt: Path, sd: Path) -> float | None:
+    """Training time an interrupted seed had saved: its earlier attempts' time up to their last
+    checkpoint (what came after it is trained again). None when an attempt's start is unknown."""
+    try:
+        record = json.loads(attempt.read_text())
+        started, before = float(record["started"]), float(record.get("trained_s", 0.0))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError, KeyError, TypeError, ValueError):
+        return None
+    saved = [f.stat().st_mtime for g in _CHECKPOINT_GLOBS for f in sd.glob(g)]
+    return before + max(0.0, max(saved, default=started) - started)
+
+
 def read_record(path: Path, fix: str) -> dict:
     """A JSON record of the run folder, or a RunError naming the file and ``fix``."""
     try:
@@ -246,15 +258,19 @@ def train_seed(
         return policy, record
     for stale in sd.glob(".*.tmp"):  # half-written files of a killed earlier attempt
         stale.unlink(missing_ok=True)
-    # The wall time of an attempt that was killed is unknown: a seed that resumes after one
-    # records None rather than only its last part. An extension adds the earlier training's.
+    # A seed that resumes after a kill counts each killed attempt's time up to its last checkpoint
+    # (None if an attempt's start was not recorded). An extension adds the earlier training's.
     attempt = sd / _STARTED
     interrupted = attempt.exists()
+    trained_s = _attempt_trained_s(attempt, sd) if interrupted else 0.0
     earlier = _earlier_training(sd, steps)
     # every commit that trained a part of this seed (a resume or an extension may be another's)
     before = [*(earlier or {}).get("git_commits", []), *(_attempt_commits(attempt) if interrupted else [])]
     commits = list(dict.fromkeys([*before, current_git_commit() or "unknown"]))
-    atomic_write_json(attempt, {"started": time.time(), "steps_budget": steps, "git_commits": commits})
+    marker = {"started": time.time(), "steps_budget": steps, "git_commits": commits}
+    if trained_s is not None:
+        marker["trained_s"] = trained_s
+    atomic_write_json(attempt, marker)
     t0 = time.time()
     try:
         policy = agent.train(
@@ -276,10 +292,8 @@ def train_seed(
         raise
     policy.save(policy_file)
     _export_onnx(policy, sd)
-    wall: float | None = time.time() - t0
-    if interrupted:
-        wall = None
-    elif earlier is not None:
+    wall: float | None = None if trained_s is None else time.time() - t0 + trained_s
+    if earlier is not None and wall is not None:
         wall = None if earlier.get("train_wall_time_s") is None else wall + earlier["train_wall_time_s"]
     record = {
         "env_steps": policy.env_steps if policy.env_steps is not None else steps,
