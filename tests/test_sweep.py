@@ -19,6 +19,7 @@ from getup_bench.sweep import (
     CliRunner,
     Manifest,
     ManifestError,
+    Run,
     RunFailed,
     RunKey,
     SweepConfig,
@@ -606,3 +607,18 @@ def test_the_study_file_scales_the_recipe_by_training_robots():
         assert (steps, lift_end, select_every, buffer_size) == (
             k * base.steps, k * base.lift_end, k * base.select_every, k * base.buffer_size
         ), run.key.label
+
+
+def test_eta_follows_the_training_steps_left(tmp_path):
+    """Runs of k x the budget take k x as long: the ETA counts steps, not runs."""
+    short = Run(RunKey("GetUp-Bez1-v2", "crossq", "cpu", 1), steps=300_000)
+    long = Run(RunKey("GetUp-LOO-Bez1-v2", "crossq", "cpu", 1), steps=1_800_000)
+    default = Run(RunKey("GetUp-Bez2-v2", "crossq", "cpu", 1))  # the preset's 300k
+    m = Manifest.open(tmp_path, SweepConfig("eta", [short, long, default]))
+    assert m.eta_s(workers=2) is None
+    m.records[short.key].state, m.records[short.key].duration_s = "done", 3000.0
+    assert m.eta_s(workers=2) == pytest.approx((18_000 + 3000) / 2)
+    odd = Run(RunKey("GetUp-Bez3-v2", "nobody", "x", 1))  # unknown budget: seconds per run instead
+    m = Manifest.open(tmp_path / "b", SweepConfig("eta", [short, long, odd]))
+    m.records[short.key].state, m.records[short.key].duration_s = "done", 3000.0
+    assert m.eta_s(workers=1) == pytest.approx(2 * 3000)

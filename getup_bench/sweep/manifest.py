@@ -160,13 +160,33 @@ class Manifest:
         )
 
     def eta_s(self, workers: int, keys: set[RunKey] | None = None) -> float | None:
-        """Mean finished-run duration × runs left / workers (``None`` before the first run ends)."""
+        """Time left for the runs not done, over ``workers``, at the finished runs' pace: seconds
+        per training step where every run's budget is known, else seconds per run (``None``
+        before the first run ends)."""
         recs = self.select(keys)
-        done = [r.duration_s for r in recs if r.state == "done" and r.duration_s is not None]
+        done = [r for r in recs if r.state == "done" and r.duration_s is not None]
+        left = [r for r in recs if r.state in ("pending", "running")]
         if not done:
             return None
-        left = sum(r.state in ("pending", "running") for r in recs)
-        return sum(done) / len(done) * left / max(1, workers)
+        budgets = {r.key: _budget(r.run) for r in done + left}
+        if all(budgets.values()):
+            pace = sum(r.duration_s for r in done) / sum(budgets[r.key] for r in done)
+            return pace * sum(budgets[r.key] for r in left) / max(1, workers)
+        return sum(r.duration_s for r in done) / len(done) * len(left) / max(1, workers)
+
+
+def _budget(run: Run) -> int | None:
+    """The training steps of ``run``: its own, else its preset's (None if that is unknown)."""
+    if run.steps is not None:
+        return run.steps
+    from getup_bench.agents import AgentError, get_agent
+
+    try:
+        preset = get_agent(run.key.agent).preset(run.base_preset or run.key.preset)
+    except (AgentError, ImportError):  # an agent or preset this install lacks
+        return None
+    steps = preset.get("steps") if isinstance(preset, dict) else getattr(preset, "steps", None)
+    return int(steps) if steps else None
 
 
 @contextlib.contextmanager
