@@ -316,6 +316,17 @@ def test_local_sweep_merges_reports_and_is_idempotent(tmp_path, write_eval):
     m = Manifest.load(tmp_path)
     assert {r.attempts for r in m.records.values()} == {1}
     assert all(r.duration_s is not None and r.state == "done" for r in m.records.values())
+    # run time is what each seed's eval.json records (every attempt of a resumed seed), not the
+    # sweep's timing of the last attempt; a seed without it falls back to that timing
+    from getup_bench.sweep.report import write_report
+
+    evals = sorted(tmp_path.glob("*/*/seed-*/eval.json"))
+    for path, wall in zip(evals, (3600.0, 3600.0, 3600.0, None), strict=True):
+        ev = json.loads(path.read_text())
+        path.write_text(json.dumps({**ev, "wall_time_s": wall}))
+    last = next(r for r in m.records.values() if r.key.eval_path(tmp_path) == evals[-1])
+    last.duration_s = 1800.0
+    assert "- run time: 3h30m in total, 52m30s per run on average" in write_report(m).read_text()
 
     # a second invocation runs nothing and changes no result file
     mtimes = {p: p.stat().st_mtime_ns for p in tmp_path.glob("*/*/seed-*/eval.json")}
