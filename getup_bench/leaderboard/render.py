@@ -192,7 +192,7 @@ def plot_scaling(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
             ax.axhline(s[0], color="gray", linestyle="--", label=f"{token(target)} specialist")
             ax.axhspan(s[1], s[2], color="gray", alpha=0.12)
         if np.all(np.isnan(stats[:, 0])) and np.isnan(d[0]):
-            ax.text(3.5, 50, "no entries", ha="center", color="#666666")
+            ax.text(3.5, 25, "no entries", ha="center", color="#666666")  # below the legend
         t = scaling_trend(chosen, target)
         if t is not None:
             ax.text(0.03, 0.97, "trend " + trend_text(t), transform=ax.transAxes, fontsize=7, va="top")
