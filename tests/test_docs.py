@@ -1,4 +1,5 @@
-"""The reference pages' relative links lead somewhere: the file exists and so does the heading."""
+"""The reference pages: their relative links lead somewhere (the file exists and so does the heading),
+and their generated tables match the data."""
 
 from __future__ import annotations
 
@@ -73,3 +74,14 @@ def test_slugs_follow_github():
     page = ROOT / "docs" / "results.md"
     assert "the-rise-starts-on-wolfgang-crossq---preset-cpu-rise-getup-wolfgang-v2" in slugs(page)
     assert "the-cross-morphology-study-task-v2" in slugs(page)
+
+
+def test_the_study_tables_in_results_md_match_the_leaderboards():
+    """docs/results.md's study block is what `getup-bench leaderboard study` makes of leaderboards/."""
+    from getup_bench.leaderboard import store, study
+
+    text = (ROOT / "docs" / "results.md").read_text()
+    fresh = study.study_markdown(store.all_entries(ROOT / "leaderboards"))
+    assert study.block_of(text, "docs/results.md") == fresh, (
+        "docs/results.md's study tables are stale: run `getup-bench leaderboard study --write docs/results.md`"
+    )

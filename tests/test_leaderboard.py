@@ -491,6 +491,7 @@ def test_render_shows_reported_rows(board, tmp_path, capsys):
     schema = json.loads((out / "schema" / "leaderboard.schema.json").read_text())
     assert schema == store.leaderboard_schema()
     assert "Plots (measured" not in readme and not (out / "plots" / "measured-v2").exists()
+    assert "Cross-morphology study" not in readme
 
 
 def test_render_draws_measured_v2_entries_beside_the_paper(board, tmp_path, capsys):
@@ -506,6 +507,8 @@ def test_render_draws_measured_v2_entries_beside_the_paper(board, tmp_path, caps
     trend = readme[readme.index("Scaling trend (measured entries, task v2)") :]
     assert "| Wolfgang | 1, 6 | 5 | +11.0 |" in trend
     assert "Scaling trend (reported entries, task v1)" in trend  # the paper's follows
+    study = readme[readme.index("## Cross-morphology study (measured, task v2)") : paper]
+    assert "| 6 | `GetUp-LOO-Wolfgang` | 3 | 60 / 70 / 80 |" in study
     for name in ("loo_heatmap.png", "scaling.png", "specialist_vs_shared.png"):
         assert (out / "plots" / "measured-v2" / name).stat().st_size > 10_000
     page = (out / "index.html").read_text()
@@ -714,3 +717,73 @@ def test_scaling_k6_falls_back_to_the_loo_entry_only():
     assert scale_entry(chosen, "wolfgang", "k5") is k5 and scale_entry(chosen, "sigmaban", "k6") is None
     assert scale_entry({**chosen, "GetUp-Scale-Wolfgang-k6": k6}, "wolfgang", "k6") is k6
     assert scale_entry({"GetUp-LOO-Wolfgang": loo}, "wolfgang", "k4") is None
+
+
+# --- the cross-morphology study view ----------------------------------------------------------
+
+
+def _submit_rates(board: Path, tmp_path: Path, task: str, rates) -> str:
+    sub = submit(make_result(tmp_path / f"{task}.json", rates=rates, task=task), board, name="me", render=False)
+    return sub.entry_id
+
+
+def test_study_view_tables_and_goals(board, tmp_path):
+    """Measured v2 entries beside the paper's rows: Welch against the specialist and the paper,
+    the goals' verdicts, the scaling trend with the LOO entry at k = 6 and the v1 bridge."""
+    from scipy import stats
+
+    from getup_bench.leaderboard import study
+
+    _submit_rates(board, tmp_path, "GetUp-Wolfgang-v2", (0.9, 0.95, 1.0))
+    _submit_rates(board, tmp_path, "GetUp-LOO-Wolfgang-v2", (0.6, 0.7, 0.8))  # paper 72.5: below
+    _submit_rates(board, tmp_path, "GetUp-LOO-Sigmaban-v2", (0.5, 0.6, 0.7))  # paper 41.9: above
+    _submit_rates(board, tmp_path, "GetUp-Scale-Wolfgang-k1-v2", (0.1, 0.2))
+    _submit_rates(board, tmp_path, "GetUp-LOO-Wolfgang-v1", (0.6, 0.7))
+    shared = _submit_rates(board, tmp_path, "GetUp-All-v2", (0.85, 0.9, 0.95))
+    text = study.study_markdown(store.all_entries(board), "v2")
+
+    p_spec = stats.ttest_ind([0.6, 0.7, 0.8], [0.9, 0.95, 1.0], equal_var=False).pvalue
+    paper_row = next(e for e in store.load_board(board, "loo")["entries"] if e["task"]["id"] == "GetUp-LOO-Sigmaban-v1")
+    paper_rates = tables.seed_rates(paper_row, "sigmaban")
+    p_paper = stats.ttest_ind([0.5, 0.6, 0.7], paper_rates, equal_var=False).pvalue
+    loo = text[text.index("### Leave-one-out") : text.index("### Scaling")]
+    assert "| Wolfgang | 3 | 60 / 70 / 80 | **70.0** [" in loo and f"| -25.0 (p = {p_spec:.2g}) |" in loo
+    assert f"| {100 * (0.6 - np.mean(paper_rates)):+.1f} (p = {p_paper:.2g}) |" in loo and len(paper_rates) == 10
+    assert "| Bez1 | — | — | — |" in loo  # not measured yet: shown, never zero
+    assert "| Wolfgang | 3 | 90 / 95 / 100 | **95.0** [" in text  # the specialist
+    assert "- Shared policy ≥ 80 % on every robot: met." in text and f"`{shared[:8]}` (provisional" in text
+    assert "robots: 1 of 2 measured; open (5 not measured yet)." in text
+    scaling = text[text.index("### Scaling") :]
+    assert "| 6 | `GetUp-LOO-Wolfgang` | 3 | 60 / 70 / 80 |" in scaling  # the LOO entry stands in at k = 6
+    assert "Trend, measured: +11.0 pp per morphology [" in scaling and "(k = 1, 6; 5 seeds)" in scaling
+    assert "Trend, paper: +6.7 pp per morphology [+3.9, +9.1]" in scaling
+    bridge = text[text.index("### The bridge") :]
+    assert "| Wolfgang | 60 / 70 | **65.0**" in bridge and "| 70.0 [" in bridge  # v1 beside v2
+
+    # a shared policy below the goal on some robot, and a failing LOO majority
+    _submit_rates(board, tmp_path, "GetUp-All-v1", (0.5,))  # another version: ignored
+    low = _submit_rates(board, tmp_path, "GetUp-All-v2", (0.7, 0.75, 0.8, 0.7, 0.75))  # ranked: preferred
+    for robot in ("Bez1", "OP3Rot", "Bez2"):
+        _submit_rates(board, tmp_path, f"GetUp-LOO-{robot}-v2", (0.01, 0.02, 0.03))
+    text = study.study_markdown(store.all_entries(board), "v2")
+    assert f"`{low[:8]}` (#1" in text
+    assert "every robot: not met (below on Bez1, OP3Rot, Bez2, Bez3, Sigmaban, Wolfgang, Nugus)." in text
+    assert "robots: 1 of 5 measured; not met." in text
+
+
+def test_study_block_is_written_in_place_and_refused_without_markers(board, tmp_path, capsys):
+    from getup_bench.leaderboard import study
+
+    doc = tmp_path / "doc.md"
+    doc.write_text(f"# Study\n\nbefore\n\n{study.BEGIN}\nstale\n{study.END}\n\nafter\n")
+    argv = ["leaderboard", "study", "--leaderboards", str(board), "--write", str(doc)]
+    assert main(argv) == 0 and "wrote the study tables (task v2)" in capsys.readouterr().out
+    text = doc.read_text()
+    assert text.startswith("# Study\n\nbefore\n\n") and text.endswith(f"{study.END}\n\nafter\n")
+    assert "stale" not in text and study.block_of(text) == study.study_markdown(store.all_entries(board))
+    assert main(argv) == 0 and "up to date" in capsys.readouterr().out and doc.read_text() == text
+    bare = tmp_path / "bare.md"
+    bare.write_text("no block\n")
+    assert main([*argv[:-1], str(bare)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "needs one study block" in err and bare.read_text() == "no block\n"

@@ -351,6 +351,11 @@ def readme(
             "",
             *_plot_links(f"plots/{MEASURED_DIR}"),
         ]
+        from getup_bench.leaderboard.study import study_markdown
+
+        entries = [e for b in boards.values() for e in b["entries"]]
+        parts += [f"## Cross-morphology study (measured, task {MEASURED_VERSION})", "",
+                  study_markdown(entries, MEASURED_VERSION, level=3)]  # fmt: skip
     parts += [f"## Plots ({source} entries, task {version})", "", *_plot_links("plots")]
     for family, board in boards.items():
         parts += [f"## {FAMILY_TITLES[family]}", ""]

@@ -144,15 +144,19 @@ def _cells(r: Row) -> list[str]:
             str(r.n_seeds), _pct(r.all_robots_mean), _p(r.p_vs_specialist), r.budget, r.standing]  # fmt: skip
 
 
+def markdown_table(header: list[str], rows: list[list[str]]) -> list[str]:
+    """The lines of a markdown table (``|`` in cells escaped)."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return lines + ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in rows]
+
+
 def format_rows(rows: list[Row], fmt: str = "text") -> str:
     """Render rows as an aligned text table, a markdown table, or JSON."""
     if fmt == "json":
         return json.dumps([asdict(r) for r in rows], indent=2)
     cells = [_cells(r) for r in rows]
     if fmt == "markdown":
-        lines = ["| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
-        lines += ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in cells]
-        return "\n".join(lines)
+        return "\n".join(markdown_table(HEADER, cells))
     if fmt != "text":
         raise ValueError(f"unknown format {fmt!r}")
     widths = [max(len(h), *(len(c[i]) for c in cells)) if cells else len(h) for i, h in enumerate(HEADER)]
