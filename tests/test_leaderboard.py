@@ -513,6 +513,9 @@ def test_render_draws_measured_v2_entries_beside_the_paper(board, tmp_path, caps
         assert (out / "plots" / "measured-v2" / name).stat().st_size > 10_000
     page = (out / "index.html").read_text()
     assert page.count("<img") == 6 and "Plots (measured entries, task v2)" in page
+    study = page[page.index("<h2>Cross-morphology study (measured, task v2)</h2>") :]
+    assert "<td>6</td><td><code>GetUp-LOO-Wolfgang</code></td><td>3</td><td>60 / 70 / 80</td>" in study
+    assert "<li>Shared policy ≥ 80 % on every robot: open (no entry).</li>" in study
 
 
 def test_committed_leaderboards_are_current():

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from getup_bench.leaderboard import store, tables
-from getup_bench.leaderboard.render import FAMILY_TITLES, MEASURED_VERSION, PLOTS
+from getup_bench.leaderboard.render import FAMILY_TITLES, MEASURED_VERSION, PLOTS, has_measured
 from getup_bench.results import seed_rates
 
 COLUMNS = ("task", "#", "entry", "status", "submitter", "agent", "mean %", "95% CI", "seeds", "per-seed %",
@@ -101,6 +101,11 @@ def render_html(boards: dict[str, dict[str, Any]], plots: dict[str, Path], sourc
         "provisional, with the reasons in <i>standing</i>. Reported rows come from publications and are "
         "listed apart. Click a column header to sort.</p>",
     ]
+    entries = [e for b in boards.values() for e in b["entries"]]
+    if has_measured(entries):
+        from getup_bench.leaderboard.study import study_html
+
+        parts += [f"<h2>Cross-morphology study (measured, task {MEASURED_VERSION})</h2>", study_html(entries)]
     for family, board in boards.items():
         parts.append(f"<h2>{escape(FAMILY_TITLES[family])}</h2>")
         measured, reported = tables.sections(board["entries"])

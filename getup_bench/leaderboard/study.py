@@ -5,7 +5,9 @@ markdown file; ``leaderboard render`` puts it in the leaderboards' README."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, field
+from html import escape
 from pathlib import Path
 from typing import Any
 
@@ -72,6 +74,18 @@ class Cell:
         return f"{100 * w.diff:+.1f}{p}"
 
 
+@dataclass
+class Section:
+    """One part of the study: paragraphs (markdown inline; a block of ``- `` lines is a list), a
+    table, and paragraphs after it."""
+
+    title: str
+    before: list[str] = field(default_factory=list)
+    head: list[str] | None = None
+    rows: list[list[str]] = field(default_factory=list)
+    after: list[str] = field(default_factory=list)
+
+
 def _entry_text(e: dict[str, Any] | None) -> str:
     if e is None:
         return "—"
@@ -111,7 +125,7 @@ def _paper_text(cell: Cell) -> str:
     return f"{cell.mean_ci()} ({len(cell.rates)})" if cell.rates else "—"
 
 
-def specialists_table(view: StudyView) -> list[str]:
+def specialists_table(view: StudyView) -> Section:
     rows = []
     for r in ROBOTS:
         cell, ref = view.specialist(r), view.paper_cell(specialist_task(r), r)
@@ -119,13 +133,14 @@ def specialists_table(view: StudyView) -> list[str]:
                      _paper_text(ref), cell.versus(ref), _entry_text(cell.entry)])  # fmt: skip
     head = ["robot", "seeds", "success per seed %", "mean % [95 % CI]", "paper % [95 % CI] (seeds)",
             "Δ vs paper, pp (Welch p)", "entry"]  # fmt: skip
-    return markdown_table(head, rows)
+    return Section("Specialists (k = 1)", head=head, rows=rows)
 
 
-def shared_table(view: StudyView) -> list[str]:
+def shared_table(view: StudyView) -> Section:
+    title = f"Shared policy (`{ALL_TASK}-{view.version}`, k = 7)"
     entry = view.measured.get(ALL_TASK)
     if entry is None:
-        return [f"No `{ALL_TASK}-{view.version}` entry yet."]
+        return Section(title, [f"No `{ALL_TASK}-{view.version}` entry yet."])
     rows = []
     for r in ROBOTS:
         cell, spec = Cell(entry, r), view.specialist(r)
@@ -137,7 +152,7 @@ def shared_table(view: StudyView) -> list[str]:
         "robot", "success per seed %", "mean % [95 % CI]", "specialist %", "Δ vs specialist, pp (Welch p)",
         f"≥ {100 * SHARED_GOAL:.0f} %", f"released policy % (task {BRIDGE_VERSION})",
     ]  # fmt: skip
-    return [f"Entry {_entry_text(entry)}, {len(Cell(entry, ROBOTS[0]).rates)} seeds.", "", *markdown_table(head, rows)]
+    return Section(title, [f"Entry {_entry_text(entry)}, {len(Cell(entry, ROBOTS[0]).rates)} seeds."], head, rows)
 
 
 def _training_mean(entry: dict[str, Any] | None, held_out: str) -> str:
@@ -147,7 +162,7 @@ def _training_mean(entry: dict[str, Any] | None, held_out: str) -> str:
     return f"{100 * sum(means) / len(means):.1f}" if means else "—"
 
 
-def loo_table(view: StudyView) -> list[str]:
+def loo_table(view: StudyView) -> Section:
     rows = []
     for r in ROBOTS:
         entry = view.measured.get(loo_task(r))
@@ -159,10 +174,10 @@ def loo_table(view: StudyView) -> list[str]:
         "held-out robot", "seeds", "zero-shot per seed %", "zero-shot mean % [95 % CI]", "six training robots, mean %",
         "Δ vs specialist, pp (Welch p)", "paper % [95 % CI] (seeds)", "Δ vs paper, pp (Welch p)", "entry",
     ]  # fmt: skip
-    return markdown_table(head, rows)
+    return Section(f"Leave-one-out zero-shot (`GetUp-LOO-<Robot>-{view.version}`, k = 6)", head=head, rows=rows)
 
 
-def scaling_table(view: StudyView) -> list[str]:
+def scaling_table(view: StudyView) -> Section:
     rows = []
     for k, key in enumerate(SCALING_KEYS, start=1):
         entry = scale_entry(view.measured, SCALING_TARGET, key)
@@ -172,15 +187,16 @@ def scaling_table(view: StudyView) -> list[str]:
                      cell.per_seed(), cell.mean_ci(bold=True), _paper_text(ref)])  # fmt: skip
     head = ["k", "task", "seeds", f"zero-shot on {token(SCALING_TARGET)} per seed %", "mean % [95 % CI]",
             "paper % [95 % CI] (seeds)"]  # fmt: skip
-    lines = markdown_table(head, rows)
+    after = []
     for label, chosen in (("measured", view.measured), ("paper", view.paper)):
         t = scaling_trend(chosen, SCALING_TARGET)
-        lines += ["", f"Trend, {label}: " + (trend_text(t) + f" (k = {', '.join(map(str, t.ks))}; {t.n_seeds} seeds)"
-                                             if t else "needs entries at two k or more") + "."]  # fmt: skip
-    return lines
+        after.append(f"Trend, {label}: " + (trend_text(t) + f" (k = {', '.join(map(str, t.ks))}; {t.n_seeds} seeds)"
+                                            if t else "needs entries at two k or more") + ".")  # fmt: skip
+    target = token(SCALING_TARGET)
+    return Section(f"Scaling (zero-shot on {target}; k = 6 is `GetUp-LOO-{target}`)", [], head, rows, after)
 
 
-def bridge_table(view: StudyView) -> list[str]:
+def bridge_table(view: StudyView) -> Section:
     """The LOO tasks measured on the paper's task version too: our v1 beside the paper and our current version."""
     rows = []
     for r in ROBOTS:
@@ -190,14 +206,15 @@ def bridge_table(view: StudyView) -> list[str]:
         cell, ref, ours = Cell(entry, r), view.paper_cell(loo_task(r), r), Cell(view.measured.get(loo_task(r)), r)
         rows.append([token(r), cell.per_seed(), cell.mean_ci(bold=True), _paper_text(ref), cell.versus(ref),
                      ours.mean_ci(), _entry_text(entry)])  # fmt: skip
+    title = f"The bridge to the paper (the same recipe on task {BRIDGE_VERSION})"
     if not rows:
-        return [f"No `GetUp-LOO-<Robot>-{BRIDGE_VERSION}` entry yet."]
+        return Section(title, [f"No `GetUp-LOO-<Robot>-{BRIDGE_VERSION}` entry yet."])
     head = ["held-out robot", f"zero-shot per seed % (task {BRIDGE_VERSION})", "mean % [95 % CI]",
             "paper % [95 % CI] (seeds)", "Δ vs paper, pp (Welch p)", f"task {view.version} mean %", "entry"]  # fmt: skip
-    return markdown_table(head, rows)
+    return Section(title, head=head, rows=rows)
 
 
-def goals(view: StudyView) -> list[str]:
+def goals(view: StudyView) -> Section:
     """The study's three goals, each: met, not met, or open (what is still missing)."""
     lines = []
     shared = view.measured.get(ALL_TASK)
@@ -220,41 +237,60 @@ def goals(view: StudyView) -> list[str]:
     else:
         state = "met: the CI excludes zero" if t.ci95[0] > 0 else "not met: the CI includes zero or less"
     lines.append(f"- A positive scaling trend on {token(SCALING_TARGET)}, tested: {state}.")
-    return lines
+    return Section("Goals", ["\n".join(lines)])
+
+
+INTRO = (
+    "Measured: the best submitted or verified entry of each task of task {version}; paper: its reported "
+    "rows (task v1, the released environment and its evaluation states). Success % over seeds with 95 % BCa "
+    "CIs; Δ and p: difference of means and Welch's t-test of the per-seed rates (no correction)."
+)
+
+
+def study_sections(entries: list[dict[str, Any]], version: str = MEASURED_VERSION) -> list[Section]:
+    """The study's parts: goals, specialists, shared, LOO, scaling and (beyond v1) the v1 bridge."""
+    view = StudyView.from_entries(entries, version)
+    parts = [goals(view), specialists_table(view), shared_table(view), loo_table(view), scaling_table(view)]
+    return parts + ([bridge_table(view)] if version != BRIDGE_VERSION else [])
 
 
 def study_markdown(entries: list[dict[str, Any]], version: str = MEASURED_VERSION, level: int = 3) -> str:
     """The study's tables and goals as markdown, headings at ``level``."""
-    view = StudyView.from_entries(entries, version)
-    h = "#" * level
-    parts = [
-        f"Measured: the best submitted or verified entry of each task of task {version}; paper: its reported",
-        "rows (task v1, the released environment and its evaluation states). Success % over seeds with 95 % BCa",
-        "CIs; Δ and p: difference of means and Welch's t-test of the per-seed rates (no correction).",
-        "",
-        f"{h} Goals",
-        "",
-        *goals(view),
-        "",
-        f"{h} Specialists (k = 1)",
-        "",
-        *specialists_table(view),
-        "",
-        f"{h} Shared policy (`{ALL_TASK}-{version}`, k = 7)",
-        "",
-        *shared_table(view),
-        "",
-        f"{h} Leave-one-out zero-shot (`GetUp-LOO-<Robot>-{version}`, k = 6)",
-        "",
-        *loo_table(view),
-        "",
-        f"{h} Scaling (zero-shot on {token(SCALING_TARGET)}; k = 6 is `GetUp-LOO-{token(SCALING_TARGET)}`)",
-        "",
-        *scaling_table(view),
-    ]
-    if version != BRIDGE_VERSION:
-        parts += ["", f"{h} The bridge to the paper (the same recipe on task {BRIDGE_VERSION})", "", *bridge_table(view)]
-    return "\n".join(parts) + "\n"
+    out = [INTRO.format(version=version)]
+    for sec in study_sections(entries, version):
+        out.append(f"{'#' * level} {sec.title}")
+        out += sec.before
+        if sec.head is not None:
+            out.append("\n".join(markdown_table(sec.head, sec.rows)))
+        out += sec.after
+    return "\n\n".join(out) + "\n"
+
+
+def _inline_html(text: str) -> str:
+    """The markdown this module writes (``**bold**``, ```code```) as HTML, escaped."""
+    html = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", escape(text))
+    return re.sub(r"`(.+?)`", r"<code>\1</code>", html)
+
+
+def _block_html(block: str) -> str:
+    lines = block.split("\n")
+    if all(line.startswith("- ") for line in lines):
+        return "<ul>" + "".join(f"<li>{_inline_html(line[2:])}</li>" for line in lines) + "</ul>"
+    return f"<p>{_inline_html(block)}</p>"
+
+
+def study_html(entries: list[dict[str, Any]], version: str = MEASURED_VERSION) -> str:
+    """The study as an HTML fragment (for the leaderboards' page)."""
+    out = [f"<p>{_inline_html(INTRO.format(version=version))}</p>"]
+    for sec in study_sections(entries, version):
+        out.append(f"<h3>{_inline_html(sec.title)}</h3>")
+        out += [_block_html(b) for b in sec.before]
+        if sec.head is not None:
+            head = "".join(f"<th>{_inline_html(h)}</th>" for h in sec.head)
+            body = "".join("<tr>" + "".join(f"<td>{_inline_html(c)}</td>" for c in row) + "</tr>" for row in sec.rows)
+            out.append(f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
+        out += [_block_html(b) for b in sec.after]
+    return "\n".join(out)
 
 
 def replace_block(text: str, block: str, where: str = "the file") -> str:
