@@ -49,3 +49,32 @@ def test_no_sweep_is_a_one_line_error(tool, tmp_path, capsys):
     assert tool.main([str(tmp_path / "none")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("harvest_sweep: no sweep in") and "\n" not in err
+
+
+def test_submit_replaces_the_earlier_entry_and_verifies(tool, tmp_path, capsys, monkeypatch):
+    from getup_bench.results import wiring
+
+    sweep, dest, boards = tmp_path / "sweep", tmp_path / "dest", tmp_path / "lb"
+    for family in tool.store.FAMILY_FILES:
+        tool.store.save_board(boards, tool.store.empty_board(family))
+    _sweep(sweep, "0")
+    argv = [str(sweep), "--dest", str(dest), "--leaderboards", str(boards), "--submit", "me"]
+    assert tool.main(argv) == 0
+    first = capsys.readouterr().out
+    assert "submitted " in first and "replaces" not in first and (boards / "README.md").exists()
+    first_id = first.split("submitted ")[1].split()[0]
+    _sweep(sweep, "0-1")
+    seen = []
+
+    def evaluate(policy, spec, robots, episodes):  # what the zero policy scored: nothing
+        seen.append(robots)
+        return {r: {"successes": 0, "episodes": 2} for r in robots}
+
+    monkeypatch.setattr(wiring, "evaluate_policy", evaluate)
+    assert tool.main([*argv, "--verify"]) == 0
+    out = capsys.readouterr().out
+    assert f"replaces {first_id}" in out and out.rstrip().endswith(": verified") and seen == [["bez1"], ["bez1"]]
+    entries = tool.store.all_entries(boards)
+    assert [(e["status"], len(e["seeds"])) for e in entries] == [("verified", 2)]  # the one-seed entry left
+    assert tool.main([str(sweep), "--verify"]) == 2
+    assert "--verify needs --submit NAME" in capsys.readouterr().err

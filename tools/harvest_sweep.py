@@ -9,6 +9,10 @@ are left alone (the merged result is copied only with new seeds); nothing is del
 copied only once its evaluation is complete.
 It then prints the `getup-bench submit` command for each group that gained seeds, with
 ``--replaces`` naming the group's entry already on the leaderboards (its seeds are a subset).
+With ``--submit NAME`` it runs them instead (``--verify``: and re-evaluates each new entry's
+policies), then renders the leaderboards once.
+
+    python tools/harvest_sweep.py runs/study --submit "my lab (CrossQ cpu-rise)" --verify
 """
 
 from __future__ import annotations
@@ -17,9 +21,12 @@ import argparse
 import shutil
 import sys
 from collections import defaultdict
+from dataclasses import dataclass
 from pathlib import Path
 
 from getup_bench.leaderboard import store
+from getup_bench.leaderboard.submit import SubmissionError
+from getup_bench.leaderboard.verify import VerificationError
 from getup_bench.results import ResultError
 from getup_bench.sweep.collect import is_finished, merge_groups
 from getup_bench.sweep.manifest import Manifest, ManifestError
@@ -48,8 +55,21 @@ def _entry_with_seeds(task: str, preset: str, seeds: set[int], entries: list[dic
     return None
 
 
-def harvest(sweep: Path, dest: Path, leaderboards: Path) -> list[str]:
-    """Copy the finished seeds; returns the submit commands of the groups that changed."""
+@dataclass(frozen=True)
+class Submission:
+    """What to submit for a group that gained seeds."""
+
+    result: Path
+    policies: Path
+    replaces: str | None
+
+    def command(self, name: str = "NAME") -> str:
+        cmd = f"getup-bench submit {self.result} --policies {self.policies} --name {name}"
+        return cmd + (f" --replaces {self.replaces}" if self.replaces else "")
+
+
+def harvest(sweep: Path, dest: Path, leaderboards: Path) -> list[Submission]:
+    """Copy the finished seeds; returns the submissions of the groups that changed."""
     m = Manifest.load(sweep)
     done: dict[tuple[str, str, str], list[RunKey]] = defaultdict(list)
     for key in m.records:
@@ -75,10 +95,26 @@ def harvest(sweep: Path, dest: Path, leaderboards: Path) -> list[str]:
         seeds = sorted(k.seed for k in keys)
         print(f"{task} {agent}-{preset}: seeds {seeds}, {len(changed)} file(s) new or changed")
         if seeds_changed:
-            replaces = _entry_with_seeds(task, preset, set(seeds), entries)
-            cmd = f"getup-bench submit {out / 'result.json'} --policies {out} --name NAME"
-            commands.append(cmd + (f" --replaces {replaces}" if replaces else ""))
+            commands.append(Submission(out / "result.json", out, _entry_with_seeds(task, preset, set(seeds), entries)))
     return commands
+
+
+def submit_all(subs: list[Submission], leaderboards: Path, name: str, verify: bool) -> None:
+    """Submit each harvested group (replacing its earlier entry), optionally verify, render once."""
+    from getup_bench.leaderboard.render import render_all
+    from getup_bench.leaderboard.submit import submit
+    from getup_bench.leaderboard.verify import verify as reevaluate
+
+    for sub in subs:
+        done = submit(sub.result, leaderboards, name=name, policies_dir=sub.policies, replaces=sub.replaces,
+                      render=False)  # fmt: skip
+        replaced = f", replaces {sub.replaces}" if sub.replaces else ""
+        print(f"submitted {done.entry_id} ({done.task}{replaced})")
+        if verify:
+            v = reevaluate(done.entry_id, leaderboards, render=False)
+            print(f"{done.entry_id}: " + ("verified" if v.passed else "not verified: " + "; ".join(v.gaps)))
+    if subs:
+        render_all(leaderboards)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -86,14 +122,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("sweep", type=Path, help="the sweep folder (holds sweep.json)")
     ap.add_argument("--dest", type=Path, default=Path("docs/data/runs"), help="default docs/data/runs")
     ap.add_argument("--leaderboards", type=Path, default=store.default_dir(), help="default: leaderboards/")
+    ap.add_argument("--submit", metavar="NAME", help="submit each group that gained seeds under this name")
+    ap.add_argument("--verify", action="store_true", help="with --submit: re-evaluate each new entry's policies")
     args = ap.parse_args(argv)
+    if args.verify and not args.submit:
+        print("harvest_sweep: --verify needs --submit NAME (the submitter's name)", file=sys.stderr)
+        return 2
     try:
-        commands = harvest(args.sweep, args.dest, args.leaderboards)
-    except (ManifestError, ResultError, OSError) as exc:
+        subs = harvest(args.sweep, args.dest, args.leaderboards)
+        if args.submit:
+            submit_all(subs, args.leaderboards, args.submit, args.verify)
+    except (ManifestError, ResultError, OSError, SubmissionError, VerificationError, store.LeaderboardError) as exc:
         print(f"harvest_sweep: {exc}", file=sys.stderr)
         return 2
-    for cmd in commands:
-        print(cmd)
+    if not args.submit:
+        for sub in subs:
+            print(sub.command())
     return 0
 
 

@@ -367,7 +367,8 @@ def build_result(
     for ev in evals:
         policy_path = None
         if root is not None:
-            found = sorted((root / f"seed-{ev['seed']}").glob("policy.*"))
+            # the ONNX export first: it is what the leaderboards store and verify
+            found = sorted((root / f"seed-{ev['seed']}").glob("policy.*"), key=lambda p: (p.suffix != ".onnx", p.name))
             policy_path = str(found[0].relative_to(root)) if found else None
         add_seed(
             res,
