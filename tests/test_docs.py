@@ -78,10 +78,31 @@ def test_slugs_follow_github():
 
 def test_the_study_tables_in_results_md_match_the_leaderboards():
     """docs/results.md's study block is what `getup-bench leaderboard study` makes of leaderboards/."""
-    from getup_bench.leaderboard import store, study
+    from getup_bench.leaderboard import cross_eval, store, study
 
     text = (ROOT / "docs" / "results.md").read_text()
-    fresh = study.study_markdown(store.all_entries(ROOT / "leaderboards"))
+    board = ROOT / "leaderboards"
+    fresh = study.study_markdown(store.all_entries(board), cross=cross_eval.load(board, study.MEASURED_VERSION))
     assert study.block_of(text, "docs/results.md") == fresh, (
         "docs/results.md's study tables are stale: run `getup-bench leaderboard study --write docs/results.md`"
     )
+
+
+def test_the_committed_cross_evaluation_covers_the_study_specialists():
+    """leaderboards/cross-eval-v2.json has every seed of each specialist the study uses, and each
+    seed's rate on its own robot reproduces the entry's claim (inside the 95 % Wilson interval)."""
+    from getup_bench.eval.stats import wilson
+    from getup_bench.leaderboard import cross_eval, store
+
+    board = ROOT / "leaderboards"
+    entries = store.all_entries(board)
+    data = cross_eval.load(board, "v2")
+    chosen = cross_eval.specialists(entries, "v2")
+    missing = sorted(set(chosen) - set(cross_eval.current_rows(data, entries)))
+    assert not missing, f"run `getup-bench leaderboard cross-eval`: no current row for {missing}"
+    for robot, entry in chosen.items():
+        claimed = {s["seed"]: s["per_robot"][robot] for s in entry["seeds"]}
+        for seed in data["rows"][robot]["seeds"]:
+            own = seed["per_robot"][robot]
+            lo, hi = wilson(own["successes"], own["episodes"])
+            assert lo - 1e-12 <= claimed[seed["seed"]]["success_rate"] <= hi + 1e-12, (robot, seed["seed"])

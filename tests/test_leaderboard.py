@@ -775,7 +775,7 @@ def test_study_view_tables_and_goals(board, tmp_path):
 
 
 def test_study_block_is_written_in_place_and_refused_without_markers(board, tmp_path, capsys):
-    from getup_bench.leaderboard import study
+    from getup_bench.leaderboard import cross_eval, study
 
     doc = tmp_path / "doc.md"
     doc.write_text(f"# Study\n\nbefore\n\n{study.BEGIN}\nstale\n{study.END}\n\nafter\n")
@@ -783,10 +783,117 @@ def test_study_block_is_written_in_place_and_refused_without_markers(board, tmp_
     assert main(argv) == 0 and "wrote the study tables (task v2)" in capsys.readouterr().out
     text = doc.read_text()
     assert text.startswith("# Study\n\nbefore\n\n") and text.endswith(f"{study.END}\n\nafter\n")
-    assert "stale" not in text and study.block_of(text) == study.study_markdown(store.all_entries(board))
+    fresh = study.study_markdown(store.all_entries(board), cross=cross_eval.empty("v2"))
+    assert "stale" not in text and study.block_of(text) == fresh
     assert main(argv) == 0 and "up to date" in capsys.readouterr().out and doc.read_text() == text
     bare = tmp_path / "bare.md"
     bare.write_text("no block\n")
     assert main([*argv[:-1], str(bare)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "needs one study block" in err and bare.read_text() == "no block\n"
+
+
+# --- the specialists' cross-evaluation ---------------------------------------------------------
+
+
+def _counting_evaluator(calls: list, fail_at: int | None = None):
+    """Rates that differ by call (one call per seed policy): 0.30 + 0.05 x the call's number on
+    Wolfgang, 0.20 elsewhere; ``fail_at``: the call that stops the run."""
+
+    def evaluate(policy_fn, spec, robots=None, episodes=None):
+        assert spec.id == "GetUp-All-v2" and episodes is None
+        assert policy_fn(np.zeros((4, 27), np.float32)).shape == (4, 5)
+        calls.append(spec.id)
+        if len(calls) == fail_at:
+            raise KeyboardInterrupt
+        out = {}
+        for r in robots:
+            k = round(100 * (0.3 + 0.05 * len(calls) if r == "wolfgang" else 0.2))
+            out[r] = {"success_rate": k / 100, "successes": k, "episodes": 100, "bank_hash": "h"}
+        return out
+
+    return evaluate
+
+
+def test_cross_eval_measures_missing_seeds_once_and_feeds_the_study(board, tmp_path, monkeypatch, capsys):
+    """Every stored seed of each v2 specialist on all seven robots, written after each seed (a
+    stopped run keeps what it measured), measured once, stale rows measured again; the study shows
+    the matrix beside the paper's and the best other specialist against each LOO entry."""
+    from scipy import stats
+
+    from getup_bench.leaderboard import cross_eval, study
+
+    wolf = submit(make_result(tmp_path / "w.json", rates=(0.9, 0.95, 1.0), task="GetUp-Wolfgang-v2"), board,
+                  name="me", policies_dir=_policies(tmp_path / "w", 3), render=False)  # fmt: skip
+    sig = submit(make_result(tmp_path / "s.json", rates=(0.8, 0.9), task="GetUp-Sigmaban-v2"), board,
+                 name="me", policies_dir=_policies(tmp_path / "s", 2), render=False)  # fmt: skip
+    _submit_rates(board, tmp_path, "GetUp-LOO-Wolfgang-v2", (0.6, 0.7, 0.8))
+    argv = ["leaderboard", "cross-eval", "--leaderboards", str(board)]
+    calls: list = []
+    monkeypatch.setattr(wiring, "evaluate_policy", _counting_evaluator(calls, fail_at=2))
+    with pytest.raises(KeyboardInterrupt):
+        main(argv)
+    kept = cross_eval.load(board, "v2")["rows"]
+    assert list(kept) == ["sigmaban"] and [s["seed"] for s in kept["sigmaban"]["seeds"]] == [0]  # first seed kept
+
+    monkeypatch.setattr(wiring, "evaluate_policy", _counting_evaluator(calls))
+    assert main(argv) == 0 and len(calls) == 6  # the missing sigmaban seed and wolfgang's three
+    assert main(argv) == 0 and len(calls) == 6  # nothing missing: nothing evaluated
+    data = cross_eval.load(board, "v2")
+    assert {r: [s["seed"] for s in row["seeds"]] for r, row in data["rows"].items()} == {
+        "sigmaban": [0, 1], "wolfgang": [0, 1, 2]}  # fmt: skip
+    assert data["rows"]["wolfgang"]["entry_id"] == wolf.entry_id and "mujoco" in data["versions"]
+
+    text = study.study_markdown(store.all_entries(board), "v2", cross=data)
+    cross = text[text.index("### Specialists on the other robots") : text.index("### Shared policy")]
+    assert "| Sigmaban | 2 | 20 (8) | 20 (47) | 20 (29) | 20 (25) | **20** (95) | 40 (62) | 20 (35) |" in cross
+    assert "| Wolfgang | 3 | 20 (14) | 20 (53) | 20 (49) | 20 (47) | 20 (39) | **55** (93) | 20 (62) |" in cross
+    loo = text[text.index("### Leave-one-out") : text.index("### Scaling")]
+    p = stats.ttest_ind([0.6, 0.7, 0.8], [0.35, 0.45], equal_var=False).pvalue
+    assert f"| 40.0 (Sigmaban) | +30.0 (p = {p:.2g}) |" in loo  # the stopped run's Sigmaban seed counts
+    assert "| Bez1 | — | — | — | — | — | 20.0 (Wolfgang) | — |" in loo  # the best of the specialists there
+
+    # a replaced specialist: its row is stale until measured again
+    more = make_result(tmp_path / "s3.json", rates=(0.8, 0.9, 0.7), task="GetUp-Sigmaban-v2")
+    assert main(["submit", str(more), "--replaces", sig.entry_id, "--policies", str(_policies(tmp_path / "s", 3)),
+                 "--name", "me", "--leaderboards", str(board), "--no-render"]) == 0  # fmt: skip
+    text = study.study_markdown(store.all_entries(board), "v2", cross=cross_eval.load(board, "v2"))
+    assert "Not measured yet for Sigmaban (its entry is new)" in text and "| Sigmaban | 2 |" not in text
+    capsys.readouterr()
+    assert main(argv) == 0 and len(calls) == 9
+    assert "sigmaban: dropping the row of entry" in capsys.readouterr().out
+    assert [s["seed"] for s in cross_eval.load(board, "v2")["rows"]["sigmaban"]["seeds"]] == [0, 1, 2]
+
+    site = tmp_path / "site"
+    assert main(["leaderboard", "render", "--leaderboards", str(board), "--out", str(site)]) == 0
+    assert (site / "plots" / "measured-v2" / cross_eval.PLOT).stat().st_size > 10_000
+    readme = (site / "README.md").read_text()
+    assert f"(plots/measured-v2/{cross_eval.PLOT})" in readme and "| Sigmaban | 3 | 20 (8) |" in readme
+    page = (site / "index.html").read_text()
+    assert 'alt="measured_cross_eval plot"' in page and "<td><b>20</b> (95)</td>" in page
+
+
+def test_cross_eval_file_problems_are_one_line(board, capsys):
+    from getup_bench.leaderboard import cross_eval
+
+    path = cross_eval.path_for(board, "v2")
+    for text in ("{not json", json.dumps({"format": "other"}),
+                 json.dumps({**cross_eval.empty("v2"), "rows": {"bez1": {"seeds": [{"per_robot": {"bez1": {
+                     "successes": 5, "episodes": 3}}}]}}})):  # fmt: skip
+        path.write_text(text)
+        assert main(["leaderboard", "study", "--leaderboards", str(board)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "run `getup-bench leaderboard cross-eval`" in err and str(path) in err
+
+
+def test_cross_eval_runs_the_real_evaluator(board, tmp_path):
+    """One tiny policy on one state of every robot's evaluation bank: counts and bank hashes."""
+    from getup_bench.leaderboard import cross_eval
+
+    submit(make_result(tmp_path / "w.json", rates=(0.9,), task="GetUp-Wolfgang-v2"), board, name="me",
+           policies_dir=_policies(tmp_path / "w", 1), render=False)  # fmt: skip
+    data = cross_eval.measure(board, "v2", episodes=1, report=lambda line: None)
+    cells = data["rows"]["wolfgang"]["seeds"][0]["per_robot"]
+    spec = tasks.get_spec("GetUp-All-v2")
+    assert list(cells) == list(spec.eval_robots) and all(c["episodes"] == 1 for c in cells.values())
+    assert all(c["bank_hash"] == wiring.bank_hash(spec, r) for r, c in cells.items())

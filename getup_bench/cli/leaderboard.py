@@ -19,6 +19,12 @@ def run(args: argparse.Namespace) -> int:
             print("\n".join(f"wrote {p}" for p in paths.values()))
         elif args.target == "study":
             _study(directory, args)
+        elif args.target == "cross-eval":
+            from getup_bench.leaderboard import cross_eval
+
+            version = args.task_version or "v2"
+            cross_eval.measure(directory, version)
+            print(f"the specialists' cross-evaluation (task {version}) is in {cross_eval.path_for(directory, version)}")
         elif args.target == "import-paper":
             from getup_bench.leaderboard.paper import import_paper
             from getup_bench.leaderboard.render import render_all
@@ -55,15 +61,16 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _study(directory, args: argparse.Namespace) -> None:
-    from getup_bench.leaderboard import store, study
+    from getup_bench.leaderboard import cross_eval, store, study
 
     version = args.task_version or study.MEASURED_VERSION
     entries = store.all_entries(directory)
+    cross = cross_eval.load(directory, version)
     if not args.write:
-        print(study.study_markdown(entries, version), end="")
+        print(study.study_markdown(entries, version, cross=cross), end="")
         return
     try:
-        changed = study.write_block(args.write, entries, version)
+        changed = study.write_block(args.write, entries, version, cross=cross)
     except study.StudyBlockError as exc:
         raise CliError(str(exc)) from None
     print(f"{'wrote' if changed else 'up to date:'} the study tables (task {version}) in {args.write}")
@@ -74,10 +81,12 @@ def register(sub) -> None:
         "leaderboard",
         help="show ranked leaderboards; `leaderboard render` / `leaderboard import-paper`",
         description="`leaderboard [TASK|FAMILY]` prints ranked tables; `leaderboard render` writes README.md "
-        "and plots; `leaderboard import-paper` regenerates the paper's reported rows.",
+        "and plots; `leaderboard study` prints the cross-morphology study; `leaderboard cross-eval` evaluates "
+        "the specialists' stored policies on every robot; `leaderboard import-paper` regenerates the paper's "
+        "reported rows.",
     )
     p.add_argument("target", nargs="?", help="task id, family (specialist|loo|scale|all|procedural), "
-                   "or the action `render` / `study` / `import-paper` / `import-released` / `migrate`")  # fmt: skip
+                   "or the action `render` / `study` / `cross-eval` / `import-paper` / `import-released` / `migrate`")  # fmt: skip
     p.add_argument("--format", choices=["text", "markdown", "json"], default="text")
     p.add_argument("--leaderboards", help="leaderboard folder (default: the repository's leaderboards/)")
     p.add_argument(
@@ -87,7 +96,7 @@ def register(sub) -> None:
                    help="render: which entries the plots show (best-ranked per task)")  # fmt: skip
     p.add_argument("--task-version", choices=["v0", "v1", "v2"],
                    help="render: the task version the plots show (default v1, the paper's task); "
-                   "study: the version measured (default v2)")  # fmt: skip
+                   "study, cross-eval: the version measured (default v2)")  # fmt: skip
     p.add_argument("--write", metavar="FILE.md",
                    help="study: refresh the study block of this markdown file instead of printing the tables")  # fmt: skip
     p.add_argument("--paper", help="import-paper: the paper's per-seed results (paper-results.json)")

@@ -59,6 +59,19 @@ RELEASED_NOTE = (
 )
 
 
+# The paper's specialist cross-evaluation (its analysis/special_all.csv, not plotted there): the mean
+# success % over its 10 seeds of the specialist trained on each robot (key) on every robot, in
+# naming.ROBOTS order (bez1, op3_rot, bez2, bez3, sigmaban, wolfgang, nugus); 100 episodes per seed.
+PAPER_CROSS_EVAL: dict[str, tuple[float, ...]] = {
+    "bez1": (70.7, 20.0, 52.0, 17.2, 18.6, 40.1, 3.8),
+    "op3_rot": (14.7, 91.2, 23.6, 10.2, 29.0, 37.1, 7.6),
+    "bez2": (36.3, 18.9, 97.8, 27.8, 34.7, 51.4, 3.1),
+    "bez3": (0.1, 0.8, 1.9, 94.7, 2.9, 3.9, 0.6),
+    "sigmaban": (8.2, 46.7, 29.2, 25.3, 95.2, 62.3, 35.2),
+    "wolfgang": (14.3, 52.9, 48.8, 46.8, 38.6, 92.6, 61.8),
+    "nugus": (0.3, 0.4, 1.1, 1.3, 0.0, 24.2, 10.3),
+}
+
 # The paper's task is v1: the released environment step for step (docs/task-v1.md).
 PAPER_VERSION = "v1"
 

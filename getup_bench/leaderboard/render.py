@@ -317,10 +317,14 @@ def _plot_links(folder: str) -> list[str]:
 
 
 def readme(
-    boards: dict[str, dict[str, Any]], source: str, version: str = "v1", with_measured: bool = False
+    boards: dict[str, dict[str, Any]],
+    source: str,
+    version: str = "v1",
+    with_measured: bool = False,
+    cross: dict[str, Any] | None = None,
 ) -> str:
-    """The leaderboards' README; ``with_measured``: with the measured plots and scaling trend of
-    task MEASURED_VERSION beside the ``source`` ones."""
+    """The leaderboards' README; ``with_measured``: with the measured plots and the study of task
+    MEASURED_VERSION (``cross``: its specialists' cross-evaluation) beside the ``source`` ones."""
     specialists = boards["specialist"]["entries"]
     parts = [
         "# getup-bench leaderboards",
@@ -351,11 +355,14 @@ def readme(
             "",
             *_plot_links(f"plots/{MEASURED_DIR}"),
         ]
+        from getup_bench.leaderboard import cross_eval
         from getup_bench.leaderboard.study import study_markdown
 
         entries = [e for b in boards.values() for e in b["entries"]]
+        if cross is not None and cross_eval.current_rows(cross, entries):
+            parts += [f"![Specialists on every robot](plots/{MEASURED_DIR}/{cross_eval.PLOT})", ""]
         parts += [f"## Cross-morphology study (measured, task {MEASURED_VERSION})", "",
-                  study_markdown(entries, MEASURED_VERSION, level=3)]  # fmt: skip
+                  study_markdown(entries, MEASURED_VERSION, level=3, cross=cross)]  # fmt: skip
     parts += [f"## Plots ({source} entries, task {version})", "", *_plot_links("plots")]
     for family, board in boards.items():
         parts += [f"## {FAMILY_TITLES[family]}", ""]
@@ -394,6 +401,7 @@ def render_all(
     leaderboards in ``directory`` to ``out``."""
     import json
 
+    from getup_bench.leaderboard import cross_eval
     from getup_bench.leaderboard.site import render_html
 
     directory = Path(directory)
@@ -405,9 +413,15 @@ def render_all(
     with_measured = source == "reported" and has_measured(entries)
     if with_measured:
         paths |= render_plots(entries, out, "submitted", MEASURED_VERSION, f"plots/{MEASURED_DIR}", "measured_")
-    atomic_write_text(out / "README.md", readme(boards, source, version, with_measured))
+    cross = cross_eval.load(directory, MEASURED_VERSION) if with_measured else None
+    rows = cross_eval.current_rows(cross, entries) if cross is not None else {}
+    if rows:
+        plot = cross_eval.plot(rows, MEASURED_VERSION)
+        paths["measured_cross_eval"] = _write_if_changed(out / "plots" / MEASURED_DIR / cross_eval.PLOT, plot)
+    atomic_write_text(out / "README.md", readme(boards, source, version, with_measured, cross))
     paths["readme"] = out / "README.md"
-    paths["html"] = _write_if_changed(out / "index.html", render_html(boards, paths, f"{source}, task {version}").encode())
+    html = render_html(boards, paths, f"{source}, task {version}", cross)
+    paths["html"] = _write_if_changed(out / "index.html", html.encode())
     for name, schema in (
         ("result.schema.json", result_schema()),
         ("leaderboard.schema.json", store.leaderboard_schema()),

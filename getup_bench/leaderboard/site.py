@@ -87,7 +87,9 @@ def _table(entries: list[dict[str, Any]], specialists: list[dict[str, Any]]) -> 
     return f"<table><thead><tr>{head}</tr></thead><tbody>\n{rows}\n</tbody></table>"
 
 
-def render_html(boards: dict[str, dict[str, Any]], plots: dict[str, Path], source: str) -> str:
+def render_html(
+    boards: dict[str, dict[str, Any]], plots: dict[str, Path], source: str, cross: dict[str, Any] | None = None
+) -> str:
     """The page for ``boards`` with the PNG files ``plots`` ({key: path}) embedded."""
     specialists = boards["specialist"]["entries"]
     parts = [
@@ -105,7 +107,7 @@ def render_html(boards: dict[str, dict[str, Any]], plots: dict[str, Path], sourc
     if has_measured(entries):
         from getup_bench.leaderboard.study import study_html
 
-        parts += [f"<h2>Cross-morphology study (measured, task {MEASURED_VERSION})</h2>", study_html(entries)]
+        parts += [f"<h2>Cross-morphology study (measured, task {MEASURED_VERSION})</h2>", study_html(entries, cross=cross)]
     for family, board in boards.items():
         parts.append(f"<h2>{escape(FAMILY_TITLES[family])}</h2>")
         measured, reported = tables.sections(board["entries"])
@@ -118,7 +120,7 @@ def render_html(boards: dict[str, dict[str, Any]], plots: dict[str, Path], sourc
                       _table(reported, specialists)]  # fmt: skip
     sets = [("measured_", f"measured entries, task {MEASURED_VERSION}"), ("", f"{source} entries")]
     for prefix, what in sets:
-        shown = [prefix + key for key in PLOTS if prefix + key in plots and Path(plots[prefix + key]).is_file()]
+        shown = [prefix + key for key in (*PLOTS, "cross_eval") if prefix + key in plots and Path(plots[prefix + key]).is_file()]
         if not shown:
             continue
         parts.append(f"<h2>Plots ({escape(what)})</h2>")

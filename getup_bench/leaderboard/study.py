@@ -13,7 +13,7 @@ from typing import Any
 
 from getup_bench._io import atomic_write_text
 from getup_bench.eval.stats import welch
-from getup_bench.leaderboard import paper, store
+from getup_bench.leaderboard import cross_eval, paper, store
 from getup_bench.leaderboard.naming import (
     ALL_TASK,
     ROBOTS,
@@ -104,15 +104,29 @@ class StudyView:
     bridge: dict[str, dict[str, Any]]
     paper: dict[str, dict[str, Any]]
     released: dict[str, Any] | None
+    cross: dict[str, cross_eval.Row] = field(default_factory=dict)  # keyed by the robot trained on
+    cross_measured: bool = False
 
     @classmethod
-    def from_entries(cls, entries: list[dict[str, Any]], version: str) -> StudyView:
+    def from_entries(
+        cls, entries: list[dict[str, Any]], version: str, cross: dict[str, Any] | None = None
+    ) -> StudyView:
         def by(name: str) -> dict[str, dict[str, Any]]:
             return {base_id(e["task"]["id"]): e for e in entries if e["submitter"]["name"] == name}
 
         released = by(paper.RELEASED_SUBMITTER["name"]).get(ALL_TASK)
         bridge = pick(entries, "submitted", BRIDGE_VERSION) if version != BRIDGE_VERSION else {}
-        return cls(version, pick(entries, "submitted", version), bridge, by(paper.SUBMITTER["name"]), released)
+        rows = cross_eval.current_rows(cross, entries) if cross is not None else {}
+        return cls(version, pick(entries, "submitted", version), bridge, by(paper.SUBMITTER["name"]), released,
+                   rows, cross is not None)  # fmt: skip
+
+    def best_other_specialist(self, robot: str) -> tuple[str, list[float]] | None:
+        """The specialist of another robot with the highest mean zero-shot rate on ``robot``."""
+        others = [(row.mean(robot), t) for t, row in self.cross.items() if t != robot and row.mean(robot) is not None]
+        if not others:
+            return None
+        _, best = max(others)
+        return best, self.cross[best].rates[robot]
 
     def specialist(self, robot: str) -> Cell:
         return Cell(self.measured.get(specialist_task(robot)), robot)
@@ -155,6 +169,46 @@ def shared_table(view: StudyView) -> Section:
     return Section(title, [f"Entry {_entry_text(entry)}, {len(Cell(entry, ROBOTS[0]).rates)} seeds."], head, rows)
 
 
+def cross_table(view: StudyView) -> Section:
+    """Each specialist's seed policies on every robot's evaluation banks (the zero-shot baseline)."""
+    title = "Specialists on the other robots (zero-shot, k = 1)"
+    how = "`getup-bench leaderboard cross-eval`"
+    missing = [token(r) for r in ROBOTS if view.specialist(r).entry is not None and r not in view.cross]
+    if not view.cross:
+        return Section(title, [f"Not measured yet: {how} evaluates each specialist's stored policies on every robot."])
+    before = [
+        f"Each specialist's stored seed policies on the evaluation banks of every robot ({how}): mean % over "
+        "its seeds, the paper's mean of its 10 seeds (task v1) in parentheses; the diagonal is the robot it "
+        "was trained on."
+    ]
+    rows = []
+    for r in ROBOTS:
+        row = view.cross.get(r)
+        if row is None:
+            continue
+        cells = []
+        for j, t in enumerate(ROBOTS):
+            m, p = row.mean(t), paper.PAPER_CROSS_EVAL[r][j]
+            cell = "—" if m is None else f"{100 * m:.0f}"
+            cells.append((f"**{cell}**" if t == r else cell) + f" ({p:.0f})")
+        rows.append([token(r), str(len(next(iter(row.rates.values()))))] + cells)
+    head = ["trained on", "seeds", *(token(t) for t in ROBOTS)]
+    after = [f"Not measured yet for {', '.join(missing)} (its entry is new): run {how}."] if missing else []
+    return Section(title, before, head, rows, after)
+
+
+def _best_other(view: StudyView, robot: str, cell: Cell) -> tuple[str, str]:
+    best = view.best_other_specialist(robot)
+    if best is None:
+        return "—", "—"
+    trained_on, rates = best
+    text = f"{100 * sum(rates) / len(rates):.1f} ({token(trained_on)})"
+    if not cell.rates:
+        return text, "—"
+    w = welch(cell.rates, rates)
+    return text, f"{100 * w.diff:+.1f}" + (f" (p = {w.p:.2g})" if w.p is not None else "")
+
+
 def _training_mean(entry: dict[str, Any] | None, held_out: str) -> str:
     if entry is None:
         return "—"
@@ -167,14 +221,18 @@ def loo_table(view: StudyView) -> Section:
     for r in ROBOTS:
         entry = view.measured.get(loo_task(r))
         cell, spec, ref = Cell(entry, r), view.specialist(r), view.paper_cell(loo_task(r), r)
+        best, versus_best = _best_other(view, r, cell)
         rows.append([token(r), str(len(cell.rates)) if cell.rates else "—", cell.per_seed(), cell.mean_ci(bold=True),
-                     _training_mean(entry, r), cell.versus(spec), _paper_text(ref), cell.versus(ref),
-                     _entry_text(entry)])  # fmt: skip
+                     _training_mean(entry, r), cell.versus(spec), best, versus_best, _paper_text(ref),
+                     cell.versus(ref), _entry_text(entry)])  # fmt: skip
     head = [
         "held-out robot", "seeds", "zero-shot per seed %", "zero-shot mean % [95 % CI]", "six training robots, mean %",
-        "Δ vs specialist, pp (Welch p)", "paper % [95 % CI] (seeds)", "Δ vs paper, pp (Welch p)", "entry",
+        "Δ vs specialist, pp (Welch p)", "best other specialist, zero-shot % (trained on)",
+        "Δ vs best other specialist, pp (Welch p)", "paper % [95 % CI] (seeds)", "Δ vs paper, pp (Welch p)", "entry",
     ]  # fmt: skip
-    return Section(f"Leave-one-out zero-shot (`GetUp-LOO-<Robot>-{view.version}`, k = 6)", head=head, rows=rows)
+    after = ["Best other specialist: of the six specialists not trained on the held-out robot, the one with the "
+             "highest mean there (chosen knowing those rates, so an optimistic single-robot baseline)."]  # fmt: skip
+    return Section(f"Leave-one-out zero-shot (`GetUp-LOO-<Robot>-{view.version}`, k = 6)", [], head, rows, after)
 
 
 def scaling_table(view: StudyView) -> Section:
@@ -247,17 +305,23 @@ INTRO = (
 )
 
 
-def study_sections(entries: list[dict[str, Any]], version: str = MEASURED_VERSION) -> list[Section]:
-    """The study's parts: goals, specialists, shared, LOO, scaling and (beyond v1) the v1 bridge."""
-    view = StudyView.from_entries(entries, version)
-    parts = [goals(view), specialists_table(view), shared_table(view), loo_table(view), scaling_table(view)]
+def study_sections(
+    entries: list[dict[str, Any]], version: str = MEASURED_VERSION, cross: dict[str, Any] | None = None
+) -> list[Section]:
+    """The study's parts: goals, specialists (and, with ``cross``, the specialists' cross-evaluation),
+    shared, LOO, scaling and (beyond v1) the v1 bridge."""
+    view = StudyView.from_entries(entries, version, cross)
+    parts = [goals(view), specialists_table(view), *([cross_table(view)] if cross is not None else []),
+             shared_table(view), loo_table(view), scaling_table(view)]  # fmt: skip
     return parts + ([bridge_table(view)] if version != BRIDGE_VERSION else [])
 
 
-def study_markdown(entries: list[dict[str, Any]], version: str = MEASURED_VERSION, level: int = 3) -> str:
+def study_markdown(
+    entries: list[dict[str, Any]], version: str = MEASURED_VERSION, level: int = 3, cross: dict[str, Any] | None = None
+) -> str:
     """The study's tables and goals as markdown, headings at ``level``."""
     out = [INTRO.format(version=version)]
-    for sec in study_sections(entries, version):
+    for sec in study_sections(entries, version, cross):
         out.append(f"{'#' * level} {sec.title}")
         out += sec.before
         if sec.head is not None:
@@ -279,10 +343,12 @@ def _block_html(block: str) -> str:
     return f"<p>{_inline_html(block)}</p>"
 
 
-def study_html(entries: list[dict[str, Any]], version: str = MEASURED_VERSION) -> str:
+def study_html(
+    entries: list[dict[str, Any]], version: str = MEASURED_VERSION, cross: dict[str, Any] | None = None
+) -> str:
     """The study as an HTML fragment (for the leaderboards' page)."""
     out = [f"<p>{_inline_html(INTRO.format(version=version))}</p>"]
-    for sec in study_sections(entries, version):
+    for sec in study_sections(entries, version, cross):
         out.append(f"<h3>{_inline_html(sec.title)}</h3>")
         out += [_block_html(b) for b in sec.before]
         if sec.head is not None:
@@ -314,14 +380,20 @@ def block_of(text: str, where: str = "the file") -> str:
     return "\n".join(text.split("\n")[start + 1 : end]) + "\n"
 
 
-def write_block(path: str | Path, entries: list[dict[str, Any]], version: str = MEASURED_VERSION, level: int = 3) -> bool:
+def write_block(
+    path: str | Path,
+    entries: list[dict[str, Any]],
+    version: str = MEASURED_VERSION,
+    level: int = 3,
+    cross: dict[str, Any] | None = None,
+) -> bool:
     """Refresh the study block of the markdown file ``path``; True when it changed."""
     path = Path(path)
     try:
         text = path.read_text()
     except OSError as exc:
         raise StudyBlockError(f"cannot read {path}: {exc.strerror}") from None
-    new = replace_block(text, study_markdown(entries, version, level), str(path))
+    new = replace_block(text, study_markdown(entries, version, level, cross), str(path))
     if new == text:
         return False
     atomic_write_text(path, new)

@@ -1,0 +1,213 @@
+"""The specialists on the other robots: every stored seed policy of each robot's best measured
+specialist entry evaluated zero-shot on the evaluation banks of all seven robots.
+
+It is the single-robot baseline of the leave-one-out study (does training on six robots beat
+the best policy trained on one?) and the paper's own cross-evaluation table. The rates live in
+``leaderboards/cross-eval-<version>.json`` beside the entries they were measured from; a row
+whose entry has since been replaced is stale and is measured again. ``getup-bench leaderboard
+cross-eval`` measures what is missing; the file is written after every seed, so a stopped run
+keeps what it measured.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from getup_bench._io import atomic_write_json
+from getup_bench.leaderboard import onnx_policy, store
+from getup_bench.leaderboard.naming import ALL_TASK, ROBOTS, specialist_task
+from getup_bench.leaderboard.render import pick
+from getup_bench.results import collect_versions, wiring
+from getup_bench.results.core import now_iso
+
+FORMAT = "getup-bench cross-eval 1"
+
+
+def path_for(directory: str | Path, version: str) -> Path:
+    return Path(directory) / f"cross-eval-{version}.json"
+
+
+def empty(version: str) -> dict[str, Any]:
+    return {"format": FORMAT, "task_version": version, "banks_of": f"{ALL_TASK}-{version}", "rows": {}}
+
+
+def _problem(path: Path, what: str) -> store.LeaderboardError:
+    return store.LeaderboardError(
+        f"{path}: {what}; delete it and run `getup-bench leaderboard cross-eval` to measure it again"
+    )
+
+
+def load(directory: str | Path, version: str) -> dict[str, Any]:
+    """The cross-evaluation of ``version`` stored in ``directory`` (empty when there is none)."""
+    path = path_for(directory, version)
+    if not path.exists():
+        return empty(version)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise _problem(path, f"unreadable ({exc})") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT or data.get("task_version") != version:
+        raise _problem(path, f"not a {FORMAT!r} file of task {version}")
+    for robot, row in data.get("rows", {}).items():
+        if robot not in ROBOTS or not isinstance(row, dict) or not isinstance(row.get("seeds"), list):
+            raise _problem(path, f"row {robot!r} is malformed")
+        for s in row["seeds"]:
+            cells = s.get("per_robot") if isinstance(s, dict) else None
+            if not isinstance(cells, dict) or any(
+                not isinstance(c, dict) or not 0 <= c.get("successes", -1) <= c.get("episodes", 0)
+                for c in cells.values()
+            ):
+                raise _problem(path, f"a seed of row {robot!r} has no valid per-robot counts")
+    return data
+
+
+@dataclass(frozen=True)
+class Row:
+    """One specialist's per-seed zero-shot rates on every robot (fractions)."""
+
+    robot: str
+    entry_id: str
+    rates: dict[str, list[float]]
+
+    def mean(self, robot: str) -> float | None:
+        r = self.rates.get(robot)
+        return float(np.mean(r)) if r else None
+
+
+def current_rows(data: dict[str, Any], entries: list[dict[str, Any]]) -> dict[str, Row]:
+    """The rows measured from the entries the study uses now (:func:`specialists`) with every one
+    of their stored seeds; stale or partial rows are left out."""
+    rows: dict[str, Row] = {}
+    for robot, entry in specialists(entries, data["task_version"]).items():
+        row = data["rows"].get(robot)
+        if row is None or row.get("entry_id") != entry["entry_id"]:
+            continue
+        wanted = {(p["seed"], p["sha256"]) for p in entry["policies"]}
+        seeds = [s for s in row["seeds"] if (s.get("seed"), s.get("sha256")) in wanted]
+        if {(s["seed"], s["sha256"]) for s in seeds} != wanted:
+            continue
+        tested = sorted({t for s in seeds for t in s["per_robot"]}, key=ROBOTS.index)
+        rates = {
+            t: [s["per_robot"][t]["successes"] / s["per_robot"][t]["episodes"] for s in seeds] for t in tested
+        }
+        rows[robot] = Row(robot, entry["entry_id"], rates)
+    return rows
+
+
+def specialists(entries: list[dict[str, Any]], version: str) -> dict[str, dict[str, Any]]:
+    """Each robot's best submitted or verified specialist entry of ``version`` with stored policies."""
+    chosen = pick(entries, "submitted", version)
+    out = {}
+    for robot in ROBOTS:
+        entry = chosen.get(specialist_task(robot))
+        if entry is not None and entry.get("policies"):
+            out[robot] = entry
+    return out
+
+
+def measure(
+    directory: str | Path,
+    version: str,
+    *,
+    episodes: int | None = None,
+    report: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """Evaluate every stored seed policy of each specialist that the stored cross-evaluation lacks
+    on all robots' evaluation banks; write the file after each seed and return its contents.
+    ``episodes`` caps the states per robot (tests); the study uses every state."""
+    directory = Path(directory)
+    path = path_for(directory, version)
+    data = load(directory, version)
+    chosen = specialists(store.all_entries(directory), version)
+    for robot in [
+        r for r in data["rows"] if r not in chosen or data["rows"][r]["entry_id"] != chosen[r]["entry_id"]
+    ]:
+        report(
+            f"{robot}: dropping the row of entry {data['rows'][robot]['entry_id'][:8]} (no longer the specialist)"
+        )
+        del data["rows"][robot]
+    for robot, entry in chosen.items():
+        row = data["rows"].setdefault(
+            robot, {"task": entry["task"]["id"], "entry_id": entry["entry_id"], "seeds": []}
+        )
+        done = {(s["seed"], s["sha256"]) for s in row["seeds"]}
+        spec = wiring.get_task_spec(f"{ALL_TASK}-{version}", assets=entry["task"]["assets"])
+        for policy in sorted(entry["policies"], key=lambda p: p["seed"]):
+            if (policy["seed"], policy["sha256"]) in done:
+                continue
+            file = directory / policy["file"]
+            try:
+                blob = onnx_policy.read_onnx_bytes(file)
+                if onnx_policy.sha256(blob) != policy["sha256"]:
+                    raise store.LeaderboardError(
+                        f"{file}: sha256 differs from the one recorded at submission"
+                    )
+                policy_fn = onnx_policy.probe(blob, spec)
+            except onnx_policy.PolicyError as exc:
+                raise store.LeaderboardError(f"{file}: {exc}") from None
+            measured = wiring.evaluate_policy(policy_fn, spec, robots=list(ROBOTS), episodes=episodes)
+            row["seeds"].append({
+                "seed": policy["seed"],
+                "sha256": policy["sha256"],
+                "per_robot": {t: {k: measured[t][k] for k in ("successes", "episodes", "bank_hash")} for t in ROBOTS},
+                "measured": now_iso(),
+            })  # fmt: skip
+            data["versions"] = collect_versions()
+            atomic_write_json(path, data)
+            cells = " ".join(f"{t} {100 * measured[t]['success_rate']:.0f}" for t in ROBOTS)
+            report(f"{robot} seed {policy['seed']} (entry {entry['entry_id'][:8]}): {cells}")
+    if not path.exists():
+        atomic_write_json(path, data)
+    return data
+
+
+PLOT = "specialist_cross_eval.png"
+
+
+def plot(rows: dict[str, Row], version: str) -> bytes:
+    """Two heat-maps, measured (task ``version``) and the paper's: rows = the robot a specialist was
+    trained on, columns = the robot it is evaluated on; the diagonal (its own robot) boxed."""
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    from getup_bench.leaderboard.naming import token
+    from getup_bench.leaderboard.paper import PAPER_CROSS_EVAL
+    from getup_bench.leaderboard.render import _png
+
+    n = len(ROBOTS)
+    measured = np.array([[100 * (rows[a].mean(b) if a in rows and rows[a].mean(b) is not None else np.nan)
+                          for b in ROBOTS] for a in ROBOTS])  # fmt: skip
+    reported = np.array([PAPER_CROSS_EVAL[a] for a in ROBOTS], dtype=float)
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5.6))
+    cmap = plt.get_cmap("viridis").with_extremes(bad="#dddddd")
+    labels = [token(r) for r in ROBOTS]
+    for ax, m, title in (
+        (axes[0], measured, f"measured, task {version}"),
+        (axes[1], reported, "paper, task v1"),
+    ):
+        im = ax.imshow(np.ma.masked_invalid(m), cmap=cmap, vmin=0, vmax=100)
+        for i in range(n):
+            for j in range(n):
+                text, colour = (
+                    ("n/a", "#666666")
+                    if np.isnan(m[i, j])
+                    else (f"{m[i, j]:.0f}", "white" if m[i, j] < 60 else "black")
+                )
+                ax.text(j, i, text, ha="center", va="center", fontsize=9, color=colour)
+            ax.add_patch(Rectangle((i - 0.5, i - 0.5), 1, 1, fill=False, edgecolor="red", linewidth=2.5))
+        ax.set_xticks(range(n), labels, rotation=30, ha="right")
+        ax.set_yticks(range(n), labels)
+        ax.set_xlabel("evaluated on")
+        ax.set_title(title, fontsize=10)
+    axes[0].set_ylabel("specialist trained on")
+    fig.colorbar(im, ax=axes, fraction=0.025, pad=0.02, label="success % (mean over seeds)")
+    fig.suptitle("Specialists on every robot: zero-shot success % (red box = its own robot)", fontsize=11)
+    data = _png(fig)
+    plt.close(fig)
+    return data
