@@ -860,8 +860,8 @@ def test_cross_eval_measures_missing_seeds_once_and_feeds_the_study(board, tmp_p
     text = study.study_markdown(store.all_entries(board), "v2", cross=cross_eval.load(board, "v2"))
     assert "Not measured yet for Sigmaban (its entry is new)" in text and "| Sigmaban | 2 |" not in text
     capsys.readouterr()
-    assert main(argv) == 0 and len(calls) == 9
-    assert "sigmaban: dropping the row of entry" in capsys.readouterr().out
+    assert main(argv) == 0 and len(calls) == 7  # the new seed only: seeds 0 and 1 are the same files
+    assert "2 of its seed policies are the same and are kept" in capsys.readouterr().out
     assert [s["seed"] for s in cross_eval.load(board, "v2")["rows"]["sigmaban"]["seeds"]] == [0, 1, 2]
 
     site = tmp_path / "site"

@@ -4,9 +4,10 @@ specialist entry evaluated zero-shot on the evaluation banks of all seven robots
 It is the single-robot baseline of the leave-one-out study (does training on six robots beat
 the best policy trained on one?) and the paper's own cross-evaluation table. The rates live in
 ``leaderboards/cross-eval-<version>.json`` beside the entries they were measured from; a row
-whose entry has since been replaced is stale and is measured again. ``getup-bench leaderboard
-cross-eval`` measures what is missing; the file is written after every seed, so a stopped run
-keeps what it measured.
+whose entry has since been replaced is stale until its new seeds are measured.
+``getup-bench leaderboard cross-eval`` measures what is missing (a replaced entry's seeds with
+the same policy files are kept); the file is written after every seed, so a stopped run keeps
+what it measured.
 """
 
 from __future__ import annotations
@@ -125,13 +126,19 @@ def measure(
     path = path_for(directory, version)
     data = load(directory, version)
     chosen = specialists(store.all_entries(directory), version)
-    for robot in [
-        r for r in data["rows"] if r not in chosen or data["rows"][r]["entry_id"] != chosen[r]["entry_id"]
-    ]:
-        report(
-            f"{robot}: dropping the row of entry {data['rows'][robot]['entry_id'][:8]} (no longer the specialist)"
-        )
-        del data["rows"][robot]
+    for robot, row in list(data["rows"].items()):
+        entry = chosen.get(robot)
+        if entry is None:
+            report(f"{robot}: dropping the row of entry {row['entry_id'][:8]} (no specialist with policies now)")
+            del data["rows"][robot]
+        elif row["entry_id"] != entry["entry_id"]:  # replaced, e.g. by one with more seeds
+            same = {(p["seed"], p["sha256"]) for p in entry["policies"]}
+            seeds = [s for s in row["seeds"] if (s["seed"], s["sha256"]) in same]
+            report(
+                f"{robot}: entry {row['entry_id'][:8]} is now {entry['entry_id'][:8]}; "
+                f"{len(seeds)} of its seed policies are the same and are kept"
+            )
+            data["rows"][robot] = {"task": entry["task"]["id"], "entry_id": entry["entry_id"], "seeds": seeds}
     for robot, entry in chosen.items():
         row = data["rows"].setdefault(
             robot, {"task": entry["task"]["id"], "entry_id": entry["entry_id"], "seeds": []}
