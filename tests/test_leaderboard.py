@@ -877,13 +877,17 @@ def test_cross_eval_file_problems_are_one_line(board, capsys):
     from getup_bench.leaderboard import cross_eval
 
     path = cross_eval.path_for(board, "v2")
-    for text in ("{not json", json.dumps({"format": "other"}),
-                 json.dumps({**cross_eval.empty("v2"), "rows": {"bez1": {"seeds": [{"per_robot": {"bez1": {
-                     "successes": 5, "episodes": 3}}}]}}})):  # fmt: skip
+    seed = {"seed": 1, "sha256": "0" * 64, "per_robot": {"bez1": {"successes": 5, "episodes": 3}}}
+    row = {"task": "GetUp-Bez1-v2", "entry_id": "0" * 16, "seeds": [seed]}
+    for text, problem in (("{not json", "unreadable"), (json.dumps({"format": "other"}), "format"),
+                          (json.dumps({**cross_eval.empty("v2"), "rows": {"bez1": row}}), "5 successes of 3"),
+                          (json.dumps({**cross_eval.empty("v2"), "rows": {"robbie": row}}), "rows: 'robbie'"),
+                          (json.dumps({**cross_eval.empty("v1"), "rows": {}}), "expected 'v2'")):  # fmt: skip
         path.write_text(text)
         assert main(["leaderboard", "study", "--leaderboards", str(board)]) == 2
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and "run `getup-bench leaderboard cross-eval`" in err and str(path) in err
+        assert problem in err, err
 
 
 def test_cross_eval_runs_the_real_evaluator(board, tmp_path):

@@ -12,6 +12,7 @@ what it measured.
 
 from __future__ import annotations
 
+import functools
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -25,7 +26,7 @@ from getup_bench.leaderboard import onnx_policy, store
 from getup_bench.leaderboard.naming import ALL_TASK, ROBOTS, specialist_task
 from getup_bench.leaderboard.render import pick
 from getup_bench.results import collect_versions, wiring
-from getup_bench.results.core import now_iso
+from getup_bench.results.core import first_problem, now_iso
 
 FORMAT = "getup-bench cross-eval 1"
 
@@ -44,6 +45,35 @@ def _problem(path: Path, what: str) -> store.LeaderboardError:
     )
 
 
+SCHEMA_PATH = Path(__file__).with_name("cross_eval.schema.json")
+
+
+@functools.cache
+def _validator():
+    import jsonschema
+
+    return jsonschema.Draft202012Validator(json.loads(SCHEMA_PATH.read_text()))
+
+
+def problems(data: Any) -> list[str]:
+    """Schema problems (``"path: message"``) and counts that cannot be (more successes than episodes)."""
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        return [f"format: not a {FORMAT!r} file"]
+    errors = sorted(
+        f"{'/'.join(map(str, e.absolute_path)) or '(top level)'}: {e.message[:200]}"
+        for e in _validator().iter_errors(data)
+    )
+    if errors:
+        return errors
+    return [
+        f"rows/{robot}/seeds/{i}/per_robot/{tested}: {c['successes']} successes of {c['episodes']} episodes"
+        for robot, row in data["rows"].items()
+        for i, s in enumerate(row["seeds"])
+        for tested, c in s["per_robot"].items()
+        if c["successes"] > c["episodes"]
+    ]
+
+
 def load(directory: str | Path, version: str) -> dict[str, Any]:
     """The cross-evaluation of ``version`` stored in ``directory`` (empty when there is none)."""
     path = path_for(directory, version)
@@ -53,18 +83,11 @@ def load(directory: str | Path, version: str) -> dict[str, Any]:
         data = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise _problem(path, f"unreadable ({exc})") from None
-    if not isinstance(data, dict) or data.get("format") != FORMAT or data.get("task_version") != version:
-        raise _problem(path, f"not a {FORMAT!r} file of task {version}")
-    for robot, row in data.get("rows", {}).items():
-        if robot not in ROBOTS or not isinstance(row, dict) or not isinstance(row.get("seeds"), list):
-            raise _problem(path, f"row {robot!r} is malformed")
-        for s in row["seeds"]:
-            cells = s.get("per_robot") if isinstance(s, dict) else None
-            if not isinstance(cells, dict) or any(
-                not isinstance(c, dict) or not 0 <= c.get("successes", -1) <= c.get("episodes", 0)
-                for c in cells.values()
-            ):
-                raise _problem(path, f"a seed of row {robot!r} has no valid per-robot counts")
+    errors = problems(data)
+    if not errors and data["task_version"] != version:
+        errors = [f"task_version: {data['task_version']!r}, expected {version!r}"]
+    if errors:
+        raise _problem(path, first_problem("invalid", errors))
     return data
 
 
