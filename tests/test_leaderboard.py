@@ -852,6 +852,8 @@ def test_cross_eval_measures_missing_seeds_once_and_feeds_the_study(board, tmp_p
     p = stats.ttest_ind([0.6, 0.7, 0.8], [0.35, 0.45], equal_var=False).pvalue
     assert f"| 40.0 (Sigmaban) | +30.0 (p = {p:.2g}) |" in loo  # the stopped run's Sigmaban seed counts
     assert "| Bez1 | — | — | — | — | — | 20.0 (Wolfgang) | — |" in loo  # the best of the specialists there
+    # paper LOO means: Bez1 20.1, OP3Rot 35.3, Bez2 34.1, Bez3 17.3, Sigmaban 41.9, Wolfgang 72.5, Nugus 33.7
+    assert "0 of 1 measured; open (6 not measured yet) (the best other specialist alone: 1 of 7, Bez3)." in text
 
     # a replaced specialist: its row is stale until measured again
     more = make_result(tmp_path / "s3.json", rates=(0.8, 0.9, 0.7), task="GetUp-Sigmaban-v2")

@@ -287,8 +287,15 @@ def goals(view: StudyView) -> Section:
     missing = len(ROBOTS) - len(measured)
     state = ("met" if len(above) >= LOO_GOAL else "not met" if len(above) + missing < LOO_GOAL
              else f"open ({missing} not measured yet)")  # fmt: skip
+    baseline = ""
+    if view.cross:
+        best = {r: view.best_other_specialist(r) for r in ROBOTS}
+        bar = [token(r) for r, b in best.items()
+               if b is not None and sum(b[1]) / len(b[1]) >= (view.paper_cell(loo_task(r), r).mean or 0)]  # fmt: skip
+        baseline = f" (the best other specialist alone: {len(bar)} of {len(ROBOTS)}" + (
+            f", {', '.join(bar)})" if bar else ")")
     lines.append(f"- LOO zero-shot at or above the paper's mean on at least {LOO_GOAL} of {len(ROBOTS)} held-out "
-                 f"robots: {len(above)} of {len(measured)} measured; {state}.")  # fmt: skip
+                 f"robots: {len(above)} of {len(measured)} measured; {state}{baseline}.")  # fmt: skip
     t = scaling_trend(view.measured, SCALING_TARGET)
     if t is None or t.ci95 is None:
         state = "open (needs entries at two k or more" + (", with two seeds at one k at least)" if t else ")")
