@@ -106,3 +106,27 @@ def test_the_committed_cross_evaluation_covers_the_study_specialists():
             own = seed["per_robot"][robot]
             lo, hi = wilson(own["successes"], own["episodes"])
             assert lo - 1e-12 <= claimed[seed["seed"]]["success_rate"] <= hi + 1e-12, (robot, seed["seed"])
+
+
+def _expand(pattern: str) -> list[str]:
+    """Shell-style braces, as the study's progress table writes task groups: ``{a,b}`` and ``{1..5}``."""
+    m = re.search(r"\{([^{}]*)\}", pattern)
+    if m is None:
+        return [pattern]
+    body = m.group(1)
+    span = re.fullmatch(r"(\d+)\.\.(\d+)", body)
+    options = [str(i) for i in range(int(span[1]), int(span[2]) + 1)] if span else body.split(",")
+    return [x for o in options for x in _expand(pattern[: m.start()] + o + pattern[m.end() :])]
+
+
+def test_the_study_progress_table_counts_the_committed_seeds():
+    """Each row of docs/results.md's study progress table claims as many finished seeds as
+    docs/data/runs holds for its tasks (a seed is finished with its eval.json committed)."""
+    text = (ROOT / "docs" / "results.md").read_text()
+    study = text[text.index("## The cross-morphology study") :]
+    rows = re.findall(r"^\| [^|]*`(GetUp-[^`]+)`[^|]* \| [^|]+ \| [^|]+ \| (\d+) of (\d+)", study, re.M)
+    assert len(rows) >= 6, "the progress table was not found"
+    for pattern, done, _ in rows:
+        tasks = _expand(pattern)
+        found = [p for t in tasks for p in (ROOT / "docs" / "data" / "runs" / t).glob("crossq-cpu-rise*/seed-*/eval.json")]
+        assert len(found) == int(done), f"{pattern}: the table says {done} seeds done, docs/data/runs holds {len(found)}"
