@@ -16,6 +16,7 @@ The released code, its start-state caches and policy are needed; without them ev
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -41,18 +42,32 @@ FROM_STATE = slice(10, 27)  # ctrl, trunk angles, gyro, head height, previous ac
 PRE_STEP = np.r_[10:18, 21:27]  # read from the pre-step state or the task state: engine-independent
 
 
+def _set_up(setup: Path) -> dict[str, str]:
+    done = subprocess.run(["bash", str(setup)], capture_output=True, text=True, timeout=1200)
+    if done.returncode != 0:
+        pytest.fail(f"setup of the released environment failed:\n{done.stderr[-2000:]}")
+    return dict(line.split("=", 1) for line in done.stdout.split() if "=" in line)
+
+
+def _imports(python: str, modules: str) -> bool:
+    return subprocess.run([python, "-c", f"import {modules}"], capture_output=True, timeout=300).returncode == 0
+
+
 @pytest.fixture(scope="session")
 def released() -> dict[str, str]:
     """Paths of a runnable copy of the released environment: run dir and two interpreters."""
     setup = UPSTREAM / "setup.sh"
     if not setup.exists() or not POLICY.exists():
         pytest.skip(f"released UHG environment not found at {UPSTREAM} (../shared/reference/upstream)")
-    done = subprocess.run(["bash", str(setup)], capture_output=True, text=True, timeout=1200)
-    if done.returncode != 0:
-        pytest.fail(f"setup of the released environment failed:\n{done.stderr[-2000:]}")
-    env = dict(line.split("=", 1) for line in done.stdout.split() if "=" in line)
+    env = _set_up(setup)
+    if not _imports(env["UHG_PY"], "numpy, mujoco, gymnasium, onnxruntime"):
+        # a copy whose install was cut off: setup.sh only checks that its interpreter exists
+        shutil.rmtree(Path(env["UHG_PY"]).parents[1])
+        env = _set_up(setup)
     same = Path(env["UHG_PY"]).parents[2] / "venv-mujoco4"
     py4 = same / "bin" / "python"
+    if py4.exists() and not _imports(str(py4), "numpy, mujoco, gymnasium, onnxruntime"):
+        shutil.rmtree(same)
     if not py4.exists():
         subprocess.run([sys.executable, "-m", "venv", str(same)], check=True)
         subprocess.run([str(same / "bin" / "pip"), "install", "-q", *SAME_ENGINE_PINS], check=True, timeout=1200)
