@@ -865,6 +865,12 @@ def test_cross_eval_measures_missing_seeds_once_and_feeds_the_study(board, tmp_p
     assert main(argv) == 0 and len(calls) == 7  # the new seed only: seeds 0 and 1 are the same files
     assert "2 of its seed policies are the same and are kept" in capsys.readouterr().out
     assert [s["seed"] for s in cross_eval.load(board, "v2")["rows"]["sigmaban"]["seeds"]] == [0, 1, 2]
+    # a row of a robot without a specialist entry (say, one withdrawn) is dropped, with nothing to measure
+    data = cross_eval.load(board, "v2")
+    data["rows"]["bez1"] = {**data["rows"]["sigmaban"], "task": "GetUp-Bez1-v2", "entry_id": "0" * 16}
+    cross_eval.path_for(board, "v2").write_text(json.dumps(data))
+    assert main(argv) == 0 and len(calls) == 7 and "bez1: dropping the row" in capsys.readouterr().out
+    assert set(cross_eval.load(board, "v2")["rows"]) == {"sigmaban", "wolfgang"}
 
     site = tmp_path / "site"
     assert main(["leaderboard", "render", "--leaderboards", str(board), "--out", str(site)]) == 0

@@ -148,6 +148,7 @@ def measure(
     directory = Path(directory)
     path = path_for(directory, version)
     data = load(directory, version)
+    loaded = json.dumps(data, sort_keys=True)
     chosen = specialists(store.all_entries(directory), version)
     for robot, row in list(data["rows"].items()):
         entry = chosen.get(robot)
@@ -192,7 +193,7 @@ def measure(
             atomic_write_json(path, data)
             cells = " ".join(f"{t} {100 * measured[t]['success_rate']:.0f}" for t in ROBOTS)
             report(f"{robot} seed {policy['seed']} (entry {entry['entry_id'][:8]}): {cells}")
-    if not path.exists():
+    if not path.exists() or json.dumps(data, sort_keys=True) != loaded:  # a row dropped or rekeyed, nothing new
         atomic_write_json(path, data)
     return data
 
