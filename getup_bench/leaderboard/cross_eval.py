@@ -91,6 +91,15 @@ def load(directory: str | Path, version: str) -> dict[str, Any]:
     return data
 
 
+def _key(seed_or_policy: dict[str, Any]) -> tuple[int, str]:
+    """What identifies a measured seed: its number and its policy file's sha256."""
+    return seed_or_policy["seed"], seed_or_policy["sha256"]
+
+
+def _new_row(entry: dict[str, Any], seeds: list[dict[str, Any]]) -> dict[str, Any]:
+    return {"task": entry["task"]["id"], "entry_id": entry["entry_id"], "seeds": seeds}
+
+
 @dataclass(frozen=True)
 class Row:
     """One specialist's per-seed zero-shot rates on every robot (fractions)."""
@@ -112,9 +121,9 @@ def current_rows(data: dict[str, Any], entries: list[dict[str, Any]]) -> dict[st
         row = data["rows"].get(robot)
         if row is None or row.get("entry_id") != entry["entry_id"]:
             continue
-        wanted = {(p["seed"], p["sha256"]) for p in entry["policies"]}
-        seeds = [s for s in row["seeds"] if (s.get("seed"), s.get("sha256")) in wanted]
-        if {(s["seed"], s["sha256"]) for s in seeds} != wanted:
+        wanted = {_key(p) for p in entry["policies"]}
+        seeds = [s for s in row["seeds"] if _key(s) in wanted]
+        if {_key(s) for s in seeds} != wanted:
             continue
         tested = sorted({t for s in seeds for t in s["per_robot"]}, key=ROBOTS.index)
         rates = {
@@ -156,30 +165,23 @@ def measure(
             report(f"{robot}: dropping the row of entry {row['entry_id'][:8]} (no specialist with policies now)")
             del data["rows"][robot]
         elif row["entry_id"] != entry["entry_id"]:  # replaced, e.g. by one with more seeds
-            same = {(p["seed"], p["sha256"]) for p in entry["policies"]}
-            seeds = [s for s in row["seeds"] if (s["seed"], s["sha256"]) in same]
+            same = {_key(p) for p in entry["policies"]}
+            seeds = [s for s in row["seeds"] if _key(s) in same]
             report(
                 f"{robot}: entry {row['entry_id'][:8]} is now {entry['entry_id'][:8]}; "
                 f"{len(seeds)} of its seed policies are the same and are kept"
             )
-            data["rows"][robot] = {"task": entry["task"]["id"], "entry_id": entry["entry_id"], "seeds": seeds}
+            data["rows"][robot] = _new_row(entry, seeds)
     for robot, entry in chosen.items():
-        row = data["rows"].setdefault(
-            robot, {"task": entry["task"]["id"], "entry_id": entry["entry_id"], "seeds": []}
-        )
-        done = {(s["seed"], s["sha256"]) for s in row["seeds"]}
+        row = data["rows"].setdefault(robot, _new_row(entry, []))
+        done = {_key(s) for s in row["seeds"]}
         spec = wiring.get_task_spec(f"{ALL_TASK}-{version}", assets=entry["task"]["assets"])
         for policy in sorted(entry["policies"], key=lambda p: p["seed"]):
-            if (policy["seed"], policy["sha256"]) in done:
+            if _key(policy) in done:
                 continue
             file = directory / policy["file"]
             try:
-                blob = onnx_policy.read_onnx_bytes(file)
-                if onnx_policy.sha256(blob) != policy["sha256"]:
-                    raise store.LeaderboardError(
-                        f"{file}: sha256 differs from the one recorded at submission"
-                    )
-                policy_fn = onnx_policy.probe(blob, spec)
+                policy_fn = onnx_policy.stored_policy(file, policy["sha256"], spec)
             except onnx_policy.PolicyError as exc:
                 raise store.LeaderboardError(f"{file}: {exc}") from None
             measured = wiring.evaluate_policy(policy_fn, spec, robots=list(ROBOTS), episodes=episodes)

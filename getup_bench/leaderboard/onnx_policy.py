@@ -94,6 +94,15 @@ def load_policy(data: bytes) -> Callable[[np.ndarray], np.ndarray]:
 PROBE_STEPS = 20
 
 
+def stored_policy(path: str | Path, sha: str, spec, max_bytes: int = MAX_ONNX_BYTES) -> Callable[[np.ndarray], np.ndarray]:
+    """The probed policy of a leaderboard's stored ONNX file, whose bytes must hash to ``sha``
+    (the sha256 recorded at submission)."""
+    data = read_onnx_bytes(path, max_bytes)
+    if sha256(data) != sha:
+        raise PolicyError("sha256 differs from the one recorded at submission")
+    return probe(data, spec)
+
+
 def probe(data: bytes, spec) -> Callable[[np.ndarray], np.ndarray]:
     """The policy of ``data`` after the probe ``submit`` and ``verify`` both run: the interface
     checks, then :data:`PROBE_STEPS` steps from evaluation states of every evaluation robot of

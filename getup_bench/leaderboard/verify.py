@@ -45,10 +45,7 @@ def _claimed(entry: dict[str, Any], seed: int) -> dict[str, float]:
 def _check_seed(entry, policy, directory: Path, spec, max_onnx_bytes: int) -> dict[str, Any]:
     path = directory / policy["file"]
     try:
-        data = onnx_policy.read_onnx_bytes(path, max_onnx_bytes)
-        if onnx_policy.sha256(data) != policy["sha256"]:
-            raise VerificationError(f"{path}: sha256 differs from the one recorded at submission")
-        policy_fn = onnx_policy.probe(data, spec)
+        policy_fn = onnx_policy.stored_policy(path, policy["sha256"], spec, max_onnx_bytes)
     except onnx_policy.PolicyError as exc:
         raise VerificationError(f"seed {policy['seed']}: {path}: {exc}") from None
     claimed = _claimed(entry, policy["seed"])
