@@ -49,10 +49,15 @@ SCHEMA_PATH = Path(__file__).with_name("cross_eval.schema.json")
 
 
 @functools.cache
+def schema() -> dict[str, Any]:
+    return json.loads(SCHEMA_PATH.read_text())
+
+
+@functools.cache
 def _validator():
     import jsonschema
 
-    return jsonschema.Draft202012Validator(json.loads(SCHEMA_PATH.read_text()))
+    return jsonschema.Draft202012Validator(schema())
 
 
 def problems(data: Any) -> list[str]:

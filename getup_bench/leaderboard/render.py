@@ -427,7 +427,7 @@ def render_all(
     for name, schema in (
         ("result.schema.json", result_schema()),
         ("leaderboard.schema.json", store.leaderboard_schema()),
-        ("cross-eval.schema.json", json.loads(cross_eval.SCHEMA_PATH.read_text())),
+        ("cross-eval.schema.json", cross_eval.schema()),
     ):
         _write_if_changed(out / "schema" / name, (json.dumps(schema, indent=2) + "\n").encode())
     return paths
