@@ -616,6 +616,18 @@ def test_selection_keeps_the_model_that_stood_most_and_goes_on_after_a_resume(ti
     assert sorted(f.name for f in tmp_path.glob("selected-*.zip")) == ["selected-180.zip"]
 
 
+def test_a_resumed_selection_checks_the_steps_an_uninterrupted_one_checks(tiny_presets, tmp_path, monkeypatch):
+    """Resumed from a checkpoint between two checks (here the end of a shorter run), the checks go on
+    at the multiples of ``select_every``, not ``select_every`` after the resume."""
+    _with_selection(monkeypatch)
+    checked = _scripted_checks(monkeypatch, dict.fromkeys([60, 100, 120, 180, 240], 1))
+    agent, kw = get_agent("crossq"), dict(preset="tiny-select", progress=False, train_bank_size=32)
+    agent.train(SPEC, 100, 0, tmp_path, **kw)
+    policy = agent.train(SPEC, 240, 0, tmp_path, **kw)
+    assert checked == [60, 100, 120, 180, 240]
+    assert [c["steps"] for c in policy.selection["checks"]] == checked
+
+
 def test_run_records_the_selection_in_train_json(tiny_presets, tmp_path, monkeypatch):
     _with_selection(monkeypatch, every=80, episodes=2)
     argv = ["run", "--agent", "crossq", "--preset", "tiny-select", "--task", TASK, "--out", str(tmp_path)]

@@ -388,7 +388,7 @@ class LiftCallback(BaseCallback):
 
 
 class SelectionCallback(BaseCallback):
-    """Every ``every`` transitions and at the end of training: the model's deterministic policy
+    """At each multiple of ``every`` transitions and at the end of training: the model's deterministic policy
     on ``check`` (a :class:`~getup_bench.eval.evaluate.TrainingStartCheck`). A model that stands
     from at least as many starts as the best so far (ties: the higher mean return) is saved as
     ``selected-<steps>.zip``; later checks win ties. The history is an attribute of the model, so
@@ -423,7 +423,9 @@ class SelectionCallback(BaseCallback):
         self._remove_unselected()
 
     def _on_step(self) -> bool:
-        if self.num_timesteps - self.last >= self.every:
+        # on the grid of multiples of `every`, wherever a resume started: a resumed run checks the
+        # steps an uninterrupted one checks
+        if self.num_timesteps // self.every > self.last // self.every:
             self._check()
         return True
 
