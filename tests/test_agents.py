@@ -513,6 +513,70 @@ def test_a_lift_by_source_gives_each_slot_its_source_share_in_training(tiny_pres
     assert kinds == {"own", "crouch"} and any(np.any(s < 0.4) for s, _ in seen)
 
 
+def test_a_lift_by_robot_lowers_each_training_robot_on_its_own_episodes():
+    from getup_bench.agents.base import LiftSchedule
+
+    lift = LiftSchedule(0.6, 1000, on_success=0.5, by_robot=True, own_starts=True, robots=("bez2", "sigmaban"))
+    window = LiftSchedule.SUCCESS_WINDOW  # each robot's window is the one-robot lift's
+    state = lift.new_state()
+    assert lift.groups == ("bez2", "sigmaban")
+    # Sigmaban's episodes stand, Bez2's do not: a pooled window (half stood) would lower the one lift
+    lift.record(state, [True, False] * window, robots=["sigmaban", "bez2"] * window)
+    assert lift.at(10, state, "sigmaban") == pytest.approx(0.54) and lift.at(10, state, "bez2") == 0.6
+    assert state["robots"]["bez2"]["outcomes"] == [False] * window and state["robots"]["sigmaban"]["outcomes"] == []
+    with pytest.raises(AgentError, match="training robot"):
+        lift.record(state, [True], robots=["wolfgang"])
+    with pytest.raises(AgentError, match="needs the task's training robots"):
+        LiftSchedule(0.6, 1000, on_success=0.5, by_robot=True).new_state()
+    with pytest.raises(AgentError, match="split one way"):
+        LiftSchedule(0.6, 1000, on_success=0.5, by_robot=True, by_posture=True, robots=("bez2",))
+    # on one robot it is the unsplit lift
+    one, plain = LiftSchedule(0.6, 1000, on_success=0.5, by_robot=True, robots=("bez2",)), LiftSchedule(0.6, 1000, on_success=0.5)
+    s1, s2 = one.new_state(), plain.new_state()
+    outcomes = [k % 3 != 0 for k in range(500)]
+    one.record(s1, outcomes, robots=["bez2"] * len(outcomes))
+    plain.record(s2, outcomes)
+    assert one.at(10, s1, "bez2") == plain.at(10, s2) < 0.6
+
+
+def test_a_lift_by_robot_gives_each_slot_its_robot_share_in_training(tiny_presets, tmp_path, monkeypatch):
+    from sb3_contrib import CrossQ
+
+    from getup_bench.agents import sb3
+    from getup_bench.tasks.core import GetUpCore, _to_np
+
+    spec = get_spec("GetUp-Scale-Wolfgang-k2-v2")  # trains on Bez2 and Sigmaban
+    presets = sb3.CrossQAgent.presets
+    lifted = dataclasses.replace(presets["tiny"], lift_share=0.4, lift_end=10_000, lift_success=0.5, lift_by_robot=True)
+    monkeypatch.setitem(presets, "tiny-lift", lifted)
+    seen = []
+    real = GetUpCore.step
+
+    def record(self, a):
+        seen.append((np.copy(self.lift_share), self.robot_names[_to_np(self.backend.env_robot)]))
+        return real(self, a)
+
+    monkeypatch.setattr(GetUpCore, "step", record)
+    real_wait = sb3.SB3VecEnv.step_wait
+
+    def sigmaban_stands(self):  # every step ends every episode; Sigmaban's stand
+        _, rew, dones, infos = real_wait(self)
+        robots = self.env.core.robot_names[_to_np(self.env.core.backend.env_robot)]
+        ended = [{"is_success": r == "sigmaban", "robot": str(r), "start_posture": "prone", "start_source": "own"} for r in robots]
+        obs = self.env.core.reset(np.arange(self.num_envs)).astype(np.float32)
+        return obs, rew, np.ones_like(dones), [{**info, **e} for info, e in zip(infos, ended, strict=True)]
+
+    monkeypatch.setattr(sb3.SB3VecEnv, "step_wait", sigmaban_stands)
+    get_agent("crossq").train(spec, 200, 0, tmp_path, preset="tiny-lift", progress=False, train_bank_size=32)
+    state = CrossQ.load(tmp_path / sb3.CHECKPOINT, device="cpu").getup_lift_state
+    assert state["robots"]["bez2"]["level"] == 10 and state["robots"]["sigmaban"]["level"] < 10
+    robots = set()
+    for k, (shares, names) in enumerate(seen):
+        robots |= set(names)
+        assert np.all(shares[names == "bez2"] == 0.4), f"vec-step {k}"
+    assert robots == {"bez2", "sigmaban"} and any(np.any(s < 0.4) for s, _ in seen)
+
+
 def test_a_lift_without_its_end_is_refused_before_training(tiny_presets, tmp_path):
     crossq = get_agent("crossq")
     crossq.set_overrides(["lift_share=0.3"], preset="tiny")

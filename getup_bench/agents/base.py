@@ -301,7 +301,11 @@ class LiftSchedule:
     :attr:`POSTURE_WINDOW`, so a way up found from one posture does not take the lift away from
     the others. ``by_source`` does the same per start source
     (:data:`~getup_bench.tasks.banks.START_SOURCES`: the task's own starts, crouches, seats), so
-    the seats keep their lift until episodes from seats stand. With ``own_starts`` the agent
+    the seats keep their lift until episodes from seats stand. ``by_robot`` gives each training
+    robot (``robots``, the task's order) a level lowered by its own episodes over
+    :attr:`SUCCESS_WINDOW`, so on k robots each keeps its lift for as many of its own episodes
+    as a one-robot run does (one window pooled over k robots ends the lift k times sooner in
+    each robot's experience); on one robot it is the unsplit lift. With ``own_starts`` the agent
     leaves out episodes that began from posed training starts (crouches, seats), so their easier
     successes do not lower the one level. The levels and the outcomes so far are
     :meth:`new_state`'s dict, which :meth:`record` updates and an agent keeps with its checkpoint.
@@ -313,6 +317,8 @@ class LiftSchedule:
     by_posture: bool = False
     own_starts: bool = False
     by_source: bool = False
+    by_robot: bool = False
+    robots: tuple[str, ...] = ()
 
     SUCCESS_WINDOW: ClassVar[int] = 40
     # smaller: each posture sees about a third to a half of the episodes, and all its levels
@@ -331,17 +337,19 @@ class LiftSchedule:
                 f"lift_success={self.on_success}: the training success that lowers the lift is a "
                 "fraction in [0, 1] (0: the linear schedule), e.g. --set lift_success=0.5"
             )
-        options = (("lift_by_posture", self.by_posture), ("lift_own_starts", self.own_starts), ("lift_by_source", self.by_source))  # fmt: skip
+        options = (("lift_by_posture", self.by_posture), ("lift_own_starts", self.own_starts),
+                   ("lift_by_source", self.by_source), ("lift_by_robot", self.by_robot))  # fmt: skip
         for name, on in options:
             if on and not (self.share and self.on_success):
                 raise AgentError(
                     f"{name}=True shapes a success-driven lift: it needs lift_share, lift_end and "
                     "lift_success too, e.g. --set lift_share=0.6 --set lift_end=200000 --set lift_success=0.5"
                 )
-        if self.by_source and self.by_posture:
+        splits = [name for name, on in options if on and name != "lift_own_starts"]
+        if len(splits) > 1:
             raise AgentError(
-                "lift_by_source=True and lift_by_posture=True: the lift is split one way, by start "
-                "source or by start posture; drop one"
+                f"{'=True and '.join(splits)}=True: the lift is split one way, by start posture, "
+                "start source or training robot; keep one"
             )
         if self.by_source and self.own_starts:
             raise AgentError(
@@ -352,11 +360,19 @@ class LiftSchedule:
     @property
     def groups(self) -> tuple[str, ...] | None:
         """The episode groups that have a level of their own (None: one level for all)."""
+        if self.by_robot:
+            if not self.robots:
+                raise AgentError("a lift by training robot needs the task's training robots (LiftSchedule.robots)")
+            return self.robots
         return POSTURES if self.by_posture else START_SOURCES if self.by_source else None
 
     @property
     def _key(self) -> str:
-        return "postures" if self.by_posture else "sources"
+        return "postures" if self.by_posture else "robots" if self.by_robot else "sources"
+
+    @property
+    def _what(self) -> str:
+        return "start posture" if self.by_posture else "training robot" if self.by_robot else "start source"
 
     def new_state(self) -> dict[str, Any]:
         if self.groups:
@@ -382,25 +398,27 @@ class LiftSchedule:
         successes: Iterable[bool],
         postures: Iterable[str | None] | None = None,
         sources: Iterable[str | None] | None = None,
+        robots: Iterable[str | None] | None = None,
     ) -> None:
-        """Add finished training episodes' outcomes (and, split by posture or source, their start
-        postures or sources) to ``state``; lower a level when enough of its last window stood
-        (the window then starts afresh, at the new level)."""
+        """Add finished training episodes' outcomes (and, split by posture, source or robot, their
+        start postures, sources or robots) to ``state``; lower a level when enough of its last
+        window stood (the window then starts afresh, at the new level)."""
         if not self.on_success:
             return
         if not self.groups:
             self._record(state, successes, self.SUCCESS_WINDOW)
             return
-        what = "start posture" if self.by_posture else "start source"
-        successes, labels = list(successes), list((postures if self.by_posture else sources) or [])
+        labels = postures if self.by_posture else robots if self.by_robot else sources
+        successes, labels = list(successes), list(labels or [])
         if len(labels) != len(successes) or not set(labels) <= set(self.groups):
             raise AgentError(
-                f"a lift by {what} needs each ended episode's {what} (one of {self.groups}), "
+                f"a lift by {self._what} needs each ended episode's {self._what} (one of {self.groups}), "
                 f"got {labels!r} for {len(successes)} episode(s)"
             )
+        window = self.SUCCESS_WINDOW if self.by_robot else self.POSTURE_WINDOW
         for g in self.groups:
             mine = [stood for stood, q in zip(successes, labels, strict=True) if q == g]
-            self._record(self.of_group(state, g), mine, self.POSTURE_WINDOW)
+            self._record(self.of_group(state, g), mine, window)
 
     def _record(self, group: dict[str, Any], successes: Iterable[bool], window: int) -> None:
         outcomes = group["outcomes"]

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
@@ -159,6 +160,10 @@ class OffPolicyPreset:
     # with lift_success: one level per start source (own starts, crouches, seats), each lowered by
     # the success of its own episodes (LiftSchedule.by_source)
     lift_by_source: bool = False
+    # with lift_success: one level per training robot, each lowered by the success of its own
+    # episodes, so each robot of a multi-robot task keeps its lift as long as on its own
+    # (LiftSchedule.by_robot; on one robot the same as one level)
+    lift_by_robot: bool = False
     # model selection (as the paper's EvalCallback "best model"): every select_every transitions
     # and at the end, the deterministic policy from select_episodes fixed training starts per
     # training robot (TrainingStartCheck); the policy that stood from most of them is the seed's
@@ -176,10 +181,12 @@ class OffPolicyPreset:
                 "--set select_every=20000"
             )
 
-    def lift(self) -> LiftSchedule:
+    def lift(self, robots: Sequence[str] = ()) -> LiftSchedule:
+        """The lift schedule; ``robots``: the task's training robots (the levels of a lift by robot)."""
         return LiftSchedule(
-            self.lift_share, self.lift_end, self.lift_success, self.lift_by_posture, self.lift_own_starts, self.lift_by_source
-        )
+            self.lift_share, self.lift_end, self.lift_success, self.lift_by_posture, self.lift_own_starts,
+            self.lift_by_source, self.lift_by_robot, tuple(robots),
+        )  # fmt: skip
 
     def kwargs(self) -> dict[str, Any]:
         return dict(
@@ -360,12 +367,15 @@ class LiftCallback(BaseCallback):
             [info.get("is_success", False) for info in ended],
             [info.get("start_posture") for info in ended],
             [info.get("start_source") for info in ended],
+            [info.get("robot") for info in ended],
         )
         self._set()
         return True
 
     def _groups_of_slots(self):
-        """Each slot's group index (posture or source of its episode's start)."""
+        """Each slot's group index (its episode's start posture or source, or its robot)."""
+        if self.schedule.by_robot:  # the schedule's robots are the core's, in its order
+            return _to_np(self.core.backend.env_robot)
         return _to_np(self.core.start_posture if self.schedule.by_posture else self.core.start_source)
 
     def _set(self) -> None:
@@ -513,7 +523,7 @@ class SB3Agent(Agent):
                 ColoredNoiseCallback(p.exploration_noise_beta, episode, seed + model.num_timesteps)
             )
         if p.lift_share:
-            callbacks.append(LiftCallback(env.core, p.lift()))
+            callbacks.append(LiftCallback(env.core, p.lift(env.core.robot_names.tolist())))
         selection = None
         if p.select_every:
             check = TrainingStartCheck(spec, p.select_episodes, train_bank_size)
