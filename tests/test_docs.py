@@ -126,7 +126,12 @@ def test_the_study_progress_table_counts_the_committed_seeds():
     study = text[text.index("## The cross-morphology study") :]
     rows = re.findall(r"^\| [^|]*`(GetUp-[^`]+)`[^|]* \| [^|]+ \| [^|]+ \| (\d+) of (\d+)", study, re.M)
     assert len(rows) >= 6, "the progress table was not found"
+    from getup_bench.sweep.spec import load_config
+
+    # the study's own run folders (a side experiment on the same task has another label)
+    folders = {r.key.task: r.key.group_dir(ROOT / "docs" / "data" / "runs") for r in load_config(ROOT / "studies" / "cross-morphology-v2.toml").runs}
     for pattern, done, _ in rows:
         tasks = _expand(pattern)
-        found = [p for t in tasks for p in (ROOT / "docs" / "data" / "runs" / t).glob("crossq-cpu-rise*/seed-*/eval.json")]
+        assert set(tasks) <= set(folders), f"{pattern}: not all of {tasks} are runs of the study"
+        found = [p for t in tasks for p in folders[t].glob("seed-*/eval.json")]
         assert len(found) == int(done), f"{pattern}: the table says {done} seeds done, docs/data/runs holds {len(found)}"
