@@ -357,22 +357,24 @@ class LiftSchedule:
                 "a level of their own already; drop lift_own_starts"
             )
 
+    # what each split's groups are, as error messages name them
+    _SPLIT_WHAT: ClassVar[dict[str, str]] = {"posture": "start posture", "source": "start source", "robot": "training robot"}
+
+    @property
+    def _split(self) -> str | None:
+        """How the lift is split (``posture``, ``source``, ``robot``), None: one level."""
+        return "posture" if self.by_posture else "source" if self.by_source else "robot" if self.by_robot else None
+
     @property
     def groups(self) -> tuple[str, ...] | None:
         """The episode groups that have a level of their own (None: one level for all)."""
-        if self.by_robot:
-            if not self.robots:
-                raise AgentError("a lift by training robot needs the task's training robots (LiftSchedule.robots)")
-            return self.robots
-        return POSTURES if self.by_posture else START_SOURCES if self.by_source else None
+        if self._split == "robot" and not self.robots:
+            raise AgentError("a lift by training robot needs the task's training robots (LiftSchedule.robots)")
+        return {"posture": POSTURES, "source": START_SOURCES, "robot": self.robots, None: None}[self._split]
 
     @property
     def _key(self) -> str:
-        return "postures" if self.by_posture else "robots" if self.by_robot else "sources"
-
-    @property
-    def _what(self) -> str:
-        return "start posture" if self.by_posture else "training robot" if self.by_robot else "start source"
+        return f"{self._split}s"
 
     def new_state(self) -> dict[str, Any]:
         if self.groups:
@@ -408,14 +410,14 @@ class LiftSchedule:
         if not self.groups:
             self._record(state, successes, self.SUCCESS_WINDOW)
             return
-        labels = postures if self.by_posture else robots if self.by_robot else sources
-        successes, labels = list(successes), list(labels or [])
+        labels = {"posture": postures, "source": sources, "robot": robots}[self._split]
+        successes, labels, what = list(successes), list(labels or []), self._SPLIT_WHAT[self._split]
         if len(labels) != len(successes) or not set(labels) <= set(self.groups):
             raise AgentError(
-                f"a lift by {self._what} needs each ended episode's {self._what} (one of {self.groups}), "
+                f"a lift by {what} needs each ended episode's {what} (one of {self.groups}), "
                 f"got {labels!r} for {len(successes)} episode(s)"
             )
-        window = self.SUCCESS_WINDOW if self.by_robot else self.POSTURE_WINDOW
+        window = self.SUCCESS_WINDOW if self._split == "robot" else self.POSTURE_WINDOW
         for g in self.groups:
             mine = [stood for stood, q in zip(successes, labels, strict=True) if q == g]
             self._record(self.of_group(state, g), mine, window)
