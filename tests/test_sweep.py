@@ -347,6 +347,30 @@ def test_local_sweep_merges_reports_and_is_idempotent(tmp_path, write_eval):
         run_sweep(SweepConfig("x", grid(TASKS, ["zero"], ["default"], (0,), steps=999)), tmp_path, runner=rec)
 
 
+def test_status_and_report_count_the_last_sweep_file_only(tmp_path, write_eval, capsys):
+    """A folder that ran an earlier file keeps its records, but status and report count the plan."""
+    from getup_bench.cli.sweep import cmd_report, cmd_status
+
+    run_sweep(small(), tmp_path, workers=2, runner=Recorder(write_eval), progress=False, report=False)
+    narrow = SweepConfig("narrow", grid(TASKS[:1], ["zero"], ["default"], (1, 2), steps=200))
+    out = run_sweep(narrow, tmp_path, workers=1, runner=Recorder(write_eval), progress=False)
+    assert out.counts == {"pending": 0, "running": 0, "done": 2, "failed": 0} and out.skipped == 1
+    m = Manifest.load(tmp_path)
+    assert m.name == "narrow" and m.plan == [r.key for r in narrow.runs] and len(m.records) == 5
+    assert sorted(r.key.seed for r in m.outside_plan()) == [0, 0, 1]
+    cmd_status(tmp_path)
+    shown = capsys.readouterr().out
+    assert "2/2 done, 0 running, 0 failed, 0 pending" in shown
+    assert "and 3 run(s) of earlier sweep files, not in this one (3 done; their results stay)" in shown
+    cmd_report(tmp_path)
+    assert "- runs: 2 (2 done, 0 failed" in (tmp_path / "report.md").read_text()
+    # a manifest written before plans were kept counts every record
+    data = json.loads(m.path.read_text())
+    del data["plan"]
+    m.path.write_text(json.dumps(data))
+    assert Manifest.load(tmp_path).plan is None and Manifest.load(tmp_path).counts()["done"] == 5
+
+
 def test_report_tests_the_scaling_trend(tmp_path, write_eval):
     scale = ["GetUp-Scale-Wolfgang-k1-v0", "GetUp-Scale-Wolfgang-k2-v0", "GetUp-Scale-Wolfgang-k3-v0"]
     cfg = SweepConfig("scale", grid(scale, ["zero"], ["default"], (0, 1, 2), steps=200))

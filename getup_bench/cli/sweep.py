@@ -204,7 +204,10 @@ def cmd_status(folder: Path) -> int:
 
     m = _load(folder)
     live = is_locked(folder)
-    print(f"sweep {m.name} in {folder}: {status_line(m, None, int(m.meta.get('workers') or 1))}")
+    print(f"sweep {m.name} in {folder}: {status_line(m, m.plan_keys, int(m.meta.get('workers') or 1))}")
+    if old := m.outside_plan():
+        done = sum(r.state == "done" for r in old)
+        print(f"  and {len(old)} run(s) of earlier sweep files, not in this one ({done} done; their results stay)")
     running = m.select(state="running")
     if running and not live:
         print(f"no sweep process holds {folder}; its {len(running)} 'running' run(s) were interrupted "
@@ -227,5 +230,5 @@ def cmd_report(folder: Path) -> int:
         written = merge_groups([r.key for r in m.select(state="done")], folder)
     except (OSError, ResultError) as exc:
         raise CliError(str(exc)) from None
-    print(f"merged {len(written)} result file(s); report: {write_report(m)}")
+    print(f"merged {len(written)} result file(s); report: {write_report(m, m.plan_keys)}")
     return 0

@@ -75,10 +75,23 @@ class Manifest:
     records: dict[RunKey, RunRecord] = field(default_factory=dict)
     created: float = field(default_factory=time.time)
     meta: dict[str, Any] = field(default_factory=dict)
+    # the runs of the last sweep file run here, in its order; None for a manifest written before
+    # plans were kept. Records outside it stay (their results are still in the folder) but are
+    # not what `sweep status` and the report count.
+    plan: list[RunKey] | None = None
 
     @property
     def path(self) -> Path:
         return self.out_dir / MANIFEST
+
+    @property
+    def plan_keys(self) -> set[RunKey] | None:
+        return None if self.plan is None else set(self.plan)
+
+    def outside_plan(self) -> list[RunRecord]:
+        """Records of earlier sweep files that the last one no longer lists."""
+        keys = self.plan_keys
+        return [] if keys is None else [r for k, r in sorted(self.records.items()) if k not in keys]
 
     @classmethod
     def load(cls, out_dir: str | Path) -> Manifest:
@@ -94,6 +107,7 @@ class Manifest:
             raise ManifestError(f"{path} is not a getup-bench sweep manifest ({FORMAT})")
         try:
             recs = [RunRecord.from_json(d) for d in data["runs"]]
+            plan = None if data.get("plan") is None else [RunKey(t, a, p, int(s)) for t, a, p, s in data["plan"]]
         except (KeyError, TypeError, ValueError) as exc:
             raise ManifestError(f"{path}: malformed run entry ({exc!r})") from None
         return cls(
@@ -102,6 +116,7 @@ class Manifest:
             {r.key: r for r in recs},
             data.get("created", time.time()),
             data.get("meta", {}),
+            plan,
         )
 
     @classmethod
@@ -128,6 +143,7 @@ class Manifest:
                 f"{out_dir} holds a sweep with other settings for {len(clashes)} run(s); use another --out "
                 "or the same settings:\n  " + "\n  ".join(clashes[:10])
             )
+        m.name, m.plan = config.name, [run.key for run in config.runs]
         return m
 
     def save(self) -> Path:
@@ -141,12 +157,14 @@ class Manifest:
                 "updated": time.time(),
                 "counts": self.counts(),
                 "meta": self.meta,
+                "plan": None if self.plan is None else [[k.task, k.agent, k.preset, k.seed] for k in self.plan],
                 "runs": [r.to_json() for r in runs],
             },
         )
 
     def counts(self) -> dict[str, int]:
-        c = Counter(r.state for r in self.records.values())
+        """Runs per state, of the plan (of every record for a manifest without one)."""
+        c = Counter(r.state for r in self.select(self.plan_keys))
         return {s: c.get(s, 0) for s in STATES}
 
     def select(self, keys: set[RunKey] | None = None, state: str | None = None) -> list[RunRecord]:
