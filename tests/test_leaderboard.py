@@ -774,6 +774,51 @@ def test_study_view_tables_and_goals(board, tmp_path):
     assert "robots: 1 of 5 measured; not met." in text
 
 
+def test_study_scaling_takes_k1_from_the_specialist_until_it_has_its_own_entry(board, tmp_path):
+    """k = 1 trains one robot, as its specialist does: without a scaling entry, the specialist's
+    cross-evaluated seeds on the target stand in, in the table, the trend, the goal and the plot;
+    the goal stays open until every k is measured."""
+    from getup_bench.eval.stats import summarize, trend
+    from getup_bench.leaderboard import cross_eval, study
+
+    _submit_rates(board, tmp_path, "GetUp-LOO-Wolfgang-v2", (0.6, 0.7, 0.8))
+    rows = {"op3_rot": cross_eval.Row("op3_rot", "0123456789abcdef", {"op3_rot": [1.0, 0.99], "wolfgang": [0.3, 0.5]})}
+    view = study.StudyView.from_entries(store.all_entries(board), "v2")
+    view.cross = rows
+    points = render.scale_points(view.measured, "wolfgang", rows)
+    assert sorted(points) == [1, 6] and points[1].source == "GetUp-OP3Rot" and points[1].entry is None
+    mean, lo, hi = points[1].stat("wolfgang")
+    assert (mean, [lo, hi]) == (40.0, [100 * x for x in summarize([0.3, 0.5]).ci95])
+    expected = trend({1: [30.0, 50.0], 6: [60.0, 70.0, 80.0]})
+    table = study.scaling_table(view)
+    assert table.rows[0][:5] == ["1", "`GetUp-OP3Rot` specialists", "2", "30 / 50", f"**40.0** [{lo:.1f}, {hi:.1f}]"]
+    assert table.rows[1][1:5] == ["—"] * 4 and table.rows[5][1] == "`GetUp-LOO-Wolfgang`"
+    assert "specialist's entry `01234567` on Wolfgang stand in" in table.after[0]
+    assert f"Trend, measured: {render.trend_text(expected)} (k = 1, 6; 5 seeds)." in table.after
+    goal = study.goals(view).before[0].splitlines()[-1]
+    assert goal == f"- A positive scaling trend on Wolfgang, tested: open (k = 1, 6 measured, 4 k to go; so far {render.trend_text(expected)})."
+    assert render.plot_scaling(view.measured, "t", rows)[:4] == b"\x89PNG"
+    # the Sigmaban curve's k = 1 is Bez3's specialist, which this cross-evaluation lacks; and
+    # without the cross-evaluation there is no stand-in
+    assert render.scale_points(view.measured, "sigmaban", rows) == {}
+    assert sorted(render.scale_points(view.measured, "wolfgang")) == [6]
+
+    # its own entry replaces the stand-in
+    _submit_rates(board, tmp_path, "GetUp-Scale-Wolfgang-k1-v2", (0.1, 0.2))
+    view = study.StudyView.from_entries(store.all_entries(board), "v2")
+    view.cross = rows
+    own = render.scale_points(view.measured, "wolfgang", rows)[1]
+    assert own.source == "GetUp-Scale-Wolfgang-k1" and own.rates == (0.1, 0.2) and own.entry is not None
+    assert not any("stand in" in line for line in study.scaling_table(view).after)
+
+    # every k measured: the goal's verdict follows the slope's CI
+    for k, rates in ((2, (0.7, 0.75)), (3, (0.75, 0.8)), (4, (0.8, 0.85)), (5, (0.85, 0.9))):
+        _submit_rates(board, tmp_path, f"GetUp-Scale-Wolfgang-k{k}-v2", rates)
+    view = study.StudyView.from_entries(store.all_entries(board), "v2")
+    goal = study.goals(view).before[0].splitlines()[-1]
+    assert goal == "- A positive scaling trend on Wolfgang, tested: met: the CI excludes zero."
+
+
 def test_study_block_is_written_in_place_and_refused_without_markers(board, tmp_path, capsys):
     from getup_bench.leaderboard import cross_eval, study
 

@@ -181,6 +181,23 @@ def test_scale_training_sets_match_paper(target, letter):
         assert list(s.train_robots) == [r for r in ROBOTS if r in robots]  # canonical order
 
 
+@pytest.mark.parametrize("version", ["v0", "v1", "v2"])
+@pytest.mark.parametrize("target", ["wolfgang", "sigmaban"])
+def test_the_k1_scaling_task_trains_as_its_specialist(target, version):
+    """The study lets the specialist's seeds stand in for k = 1 (getup_bench.leaderboard.render
+    .scale_points): only the robots evaluated may differ."""
+    from getup_bench.leaderboard.naming import scale_specialist, scale_task, specialist_task
+
+    robot = scale_specialist(target, "k1")
+    scale, own = get_spec(scale_task(target, "k1", version)), get_spec(specialist_task(robot, version))
+    evaluated = {"id", "family", "eval_robots", "zero_shot_robots", "builtin_revisions", "description"}
+    for f in dataclasses.fields(scale):
+        if f.name not in evaluated:
+            assert getattr(scale, f.name) == getattr(own, f.name), f.name
+    assert scale.train_robots == own.train_robots == (robot,) and scale.revision(robot) == own.revision(robot)
+    assert scale_specialist(target, "k2") is None
+
+
 def test_unknown_ids_suggest_close_matches():
     with pytest.raises(UnknownTaskError, match="GetUp-LOO-Wolfgang-v0"):
         get_spec("GetUp-LOO-Wolfgan-v0")

@@ -5,8 +5,9 @@ from __future__ import annotations
 import re
 
 try:
-    from getup_bench.tasks.registry import ROBOT_TOKENS, ROBOTS
+    from getup_bench.tasks.registry import ROBOT_TOKENS, ROBOTS, SCALING_SETS
 except ImportError:  # the registry is optional for reading leaderboards
+    SCALING_SETS = {}  # then no specialist stands in for a scaling point
     ROBOTS = ("bez1", "op3_rot", "bez2", "bez3", "sigmaban", "wolfgang", "nugus")
     ROBOT_TOKENS = {
         "bez1": "Bez1", "op3_rot": "OP3Rot", "bez2": "Bez2", "bez3": "Bez3",
@@ -53,3 +54,10 @@ def loo_task(robot: str, version: str | None = None) -> str:
 
 def scale_task(target: str, key: str, version: str | None = None) -> str:
     return _versioned(f"GetUp-Scale-{token(target)}-{key}", version)
+
+
+def scale_specialist(target: str, key: str) -> str | None:
+    """The robot whose specialist trains as ``target``'s scaling point ``key`` does (a point of
+    one training robot, k = 1), else None."""
+    robots = SCALING_SETS.get(target, {}).get(key, ())
+    return robots[0] if len(robots) == 1 else None

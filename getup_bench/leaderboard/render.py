@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import io
 import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from getup_bench._io import atomic_write_bytes, atomic_write_text
-from getup_bench.eval.stats import Trend, trend, welch
+from getup_bench.eval.stats import Trend, summarize, trend, welch
 from getup_bench.leaderboard import store, tables
 from getup_bench.leaderboard.naming import (
     ALL_TASK,
@@ -20,6 +21,7 @@ from getup_bench.leaderboard.naming import (
     SHARED_TASK,
     base_id,
     loo_task,
+    scale_specialist,
     scale_task,
     specialist_task,
     token,
@@ -118,16 +120,54 @@ def scale_entry(chosen: dict[str, dict[str, Any]], target: str, key: str) -> dic
     return entry
 
 
-def scaling_trend(chosen: dict[str, dict[str, Any]], target: str) -> Trend | None:
-    """The trend of zero-shot success on ``target`` (pp per added training morphology) over the
-    k1..k6 entries in ``chosen`` (per-seed rates; None below two k)."""
+@dataclass(frozen=True)
+class ScalePoint:
+    """The per-seed zero-shot rates (fractions) on a scaling target at one k, and their source:
+    the scaling task's entry, at k = 6 the LOO task's, at k = 1 the cross-evaluation of the
+    specialist of the one training robot (the same training task, so the same runs)."""
+
+    k: int
+    source: str  # the task id, without version, whose policies the rates are of
+    rates: tuple[float, ...]
+    entry: dict[str, Any] | None  # None: measured by the specialists' cross-evaluation
+
+    def stat(self, target: str) -> tuple[float, float, float]:
+        """Mean and 95 % CI in percent: the entry's summary, else the same summary of the rates."""
+        if self.entry is not None:
+            return _stat(self.entry, target)
+        s = summarize(self.rates)
+        lo, hi = s.ci95 if s.ci95 else (s.mean, s.mean)
+        return 100 * s.mean, 100 * lo, 100 * hi
+
+
+def scale_points(
+    chosen: dict[str, dict[str, Any]], target: str, cross: dict[str, Any] | None = None
+) -> dict[int, ScalePoint]:
+    """``target``'s scaling curve by k: :func:`scale_entry`'s entries, and where k = 1 has none,
+    the rates on ``target`` of its training robot's specialist in ``cross`` (the cross-evaluation
+    rows, keyed by the robot trained on)."""
     chosen = _by_base(chosen)
-    values = {}
+    points = {}
     for k, key in enumerate(SCALING_KEYS, start=1):
         entry = scale_entry(chosen, target, key)
         rates = seed_rates(entry, target) if entry is not None else []
         if rates:
-            values[k] = [100.0 * r for r in rates]
+            points[k] = ScalePoint(k, base_id(entry["task"]["id"]), tuple(rates), entry)
+            continue
+        robot = scale_specialist(target, key)
+        row = (cross or {}).get(robot) if robot else None
+        if row is not None and row.rates.get(target):
+            points[k] = ScalePoint(k, specialist_task(robot), tuple(row.rates[target]), None)
+    return points
+
+
+def scaling_trend(
+    chosen: dict[str, dict[str, Any]], target: str, cross: dict[str, Any] | None = None
+) -> Trend | None:
+    """The trend of zero-shot success on ``target`` (pp per added training morphology) over the
+    points of :func:`scale_points` (per-seed rates; None below two k)."""
+    points = scale_points(chosen, target, cross)
+    values = {k: [100.0 * r for r in p.rates] for k, p in points.items()}
     return trend(values) if len(values) >= 2 else None
 
 
@@ -138,11 +178,11 @@ def trend_text(t: Trend) -> str:
     return f"{t.slope:+.1f} pp per morphology{ci}{p}"
 
 
-def trend_table(chosen: dict[str, dict[str, Any]]) -> list[str]:
+def trend_table(chosen: dict[str, dict[str, Any]], cross: dict[str, Any] | None = None) -> list[str]:
     """Markdown rows: the scaling trend of each target with at least two k."""
     rows = []
     for target in SCALING_TARGETS:
-        t = scaling_trend(chosen, target)
+        t = scaling_trend(chosen, target, cross)
         if t is None:
             continue
         ci = f"[{t.ci95[0]:+.1f}, {t.ci95[1]:+.1f}]" if t.ci95 else "—"
@@ -152,37 +192,41 @@ def trend_table(chosen: dict[str, dict[str, Any]]) -> list[str]:
     if not rows:
         return []
     return [
-        "| zero-shot target | k with entries | seeds | slope (pp per added morphology) | 95 % CI | p (slope > 0) |",
+        "| zero-shot target | k measured | seeds | slope (pp per added morphology) | 95 % CI | p (slope > 0) |",
         "|---|---|---:|---:|---|---:|",
         *rows,
     ]
 
 
-def plot_scaling(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
-    """Zero-shot success on the target vs number of training morphologies, with 95 % CI bands."""
+def plot_scaling(chosen: dict[str, dict[str, Any]], title: str, cross: dict[str, Any] | None = None) -> bytes:
+    """Zero-shot success on the target vs number of training morphologies, with 95 % CI bands
+    (points as :func:`scale_points` finds them; one that stands in is labelled by its source)."""
     import matplotlib.pyplot as plt
 
     chosen = _by_base(chosen)
     fig, axes = plt.subplots(1, len(SCALING_TARGETS), figsize=(11, 4.2), sharey=True)
     for ax, target in zip(axes, SCALING_TARGETS, strict=True):
         ks = np.arange(1, len(SCALING_KEYS) + 1)
-        stats = np.array([_stat(scale_entry(chosen, target, k), target) for k in SCALING_KEYS])
+        points = scale_points(chosen, target, cross)
+        stats = np.array([points[k].stat(target) if k in points else (np.nan,) * 3 for k in ks])
         ax.plot(ks, stats[:, 0], "o-", color="C0", label="k training morphologies")
-        if scale_task(target, SCALING_KEYS[-1]) not in chosen and loo_task(target) in chosen:
-            ax.annotate(
-                "LOO",
-                (len(SCALING_KEYS), stats[-1, 0]),
-                textcoords="offset points",
-                xytext=(-8, 6),
-                fontsize=7,
-            )
-        for k, key in zip(ks, SCALING_KEYS, strict=True):
-            entry = scale_entry(chosen, target, key)
-            rates = 100 * np.array(seed_rates(entry, target) if entry is not None else [])
+        for k, point in points.items():  # a point that stands in for its scaling task says so
+            if point.source == loo_task(target):
+                label = "LOO"
+            elif point.entry is None:
+                label = point.source.removeprefix("GetUp-") + " specialist"
+            else:
+                continue
+            ax.annotate(label, (k, stats[k - 1, 0]), textcoords="offset points", xytext=(6, 6), fontsize=7)
+        for k, point in points.items():
+            rates = 100 * np.array(point.rates)
             jitter = np.linspace(-0.12, 0.12, len(rates)) if len(rates) > 1 else np.zeros(len(rates))
             ax.plot(k + jitter, rates, ".", color="C0", alpha=0.45, markersize=4,
-                    label="one seed" if k == 1 and len(rates) else None)  # fmt: skip
+                    label="one seed" if k == min(points) else None)  # fmt: skip
         ax.fill_between(ks, stats[:, 1], stats[:, 2], color="C0", alpha=0.25, label="95% CI")
+        # the band needs a neighbour; a point between gaps shows its CI as a bar
+        ax.errorbar(ks, stats[:, 0], yerr=[stats[:, 0] - stats[:, 1], stats[:, 2] - stats[:, 0]], fmt="none",
+                    ecolor="C0", alpha=0.4, capsize=3)  # fmt: skip
         d = _stat(chosen.get(scale_task(target, "Diverse3")), target)
         if not np.isnan(d[0]):
             ax.errorbar([3], [d[0]], yerr=[[d[0] - d[1]], [d[2] - d[0]]], fmt="s", color="red", capsize=4,
@@ -193,7 +237,7 @@ def plot_scaling(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
             ax.axhspan(s[1], s[2], color="gray", alpha=0.12)
         if np.all(np.isnan(stats[:, 0])) and np.isnan(d[0]):
             ax.text(3.5, 25, "no entries", ha="center", color="#666666")  # below the legend
-        t = scaling_trend(chosen, target)
+        t = scaling_trend(chosen, target, cross)
         if t is not None:
             ax.text(0.03, 0.97, "trend " + trend_text(t), transform=ax.transAxes, fontsize=7, va="top")
         ax.set_xticks(ks)
@@ -202,7 +246,7 @@ def plot_scaling(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
         ax.set_xlabel("number of training morphologies k")
         ax.set_title(f"zero-shot on {token(target)}")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="center right")
+        ax.legend(fontsize=7, loc="best")
     axes[0].set_ylabel("success %")
     fig.suptitle(f"{title}: morphology scaling", fontsize=11)
     data = _png(fig)
@@ -271,9 +315,11 @@ def render_plots(
     version: str = "v1",
     folder: str = "plots",
     prefix: str = "",
+    cross: dict[str, Any] | None = None,
 ) -> dict[str, Path]:
     """The three plots of the best ``source`` entries of task ``version`` in ``out/folder``
-    (returned keyed ``prefix + loo|scaling|shared``)."""
+    (returned keyed ``prefix + loo|scaling|shared``); ``cross``: the specialists' cross-evaluation
+    rows, for the scaling point of one training robot."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -281,8 +327,10 @@ def render_plots(
     names = {"reported": "Paper (reported)", "any": "Best entries", "submitted": "Measured entries"}
     title = names.get(source, f"{source.title()} entries") + f", task {version}"
     paths = {}
-    for key, fn in (("loo", plot_loo), ("scaling", plot_scaling), ("shared", plot_shared)):
-        paths[prefix + key] = _write_if_changed(out / folder / PLOTS[key], fn(chosen, title))
+    plots = {"loo": plot_loo(chosen, title), "scaling": plot_scaling(chosen, title, cross),
+             "shared": plot_shared(chosen, title)}  # fmt: skip
+    for key, data in plots.items():
+        paths[prefix + key] = _write_if_changed(out / folder / PLOTS[key], data)
     return paths
 
 
@@ -325,7 +373,11 @@ def readme(
 ) -> str:
     """The leaderboards' README; ``with_measured``: with the measured plots and the study of task
     MEASURED_VERSION (``cross``: its specialists' cross-evaluation) beside the ``source`` ones."""
+    from getup_bench.leaderboard import cross_eval
+
     specialists = boards["specialist"]["entries"]
+    everything = [e for b in boards.values() for e in b["entries"]]
+    cross_rows = cross_eval.current_rows(cross, everything) if cross is not None else None
     parts = [
         "# getup-bench leaderboards",
         "",
@@ -357,11 +409,10 @@ def readme(
             "",
             *_plot_links(f"plots/{MEASURED_DIR}"),
         ]
-        from getup_bench.leaderboard import cross_eval
         from getup_bench.leaderboard.study import study_markdown
 
-        entries = [e for b in boards.values() for e in b["entries"]]
-        if cross is not None and cross_eval.current_rows(cross, entries):
+        entries = everything
+        if cross_rows:
             parts += [f"![Specialists on every robot](plots/{MEASURED_DIR}/{cross_eval.PLOT})", ""]
         parts += [f"## Cross-morphology study (measured, task {MEASURED_VERSION})", "",
                   study_markdown(entries, MEASURED_VERSION, level=3, cross=cross)]  # fmt: skip
@@ -380,7 +431,10 @@ def readme(
         if family == "scale":
             shown = [("submitted", MEASURED_VERSION, "measured")] if with_measured else []
             for src, ver, what in [*shown, (source, version, source)]:
-                trends = trend_table(pick(board["entries"] + boards.get("loo", {}).get("entries", []), src, ver))
+                rows = cross_rows if (src, ver) == ("submitted", MEASURED_VERSION) else None
+                trends = trend_table(
+                    pick(board["entries"] + boards.get("loo", {}).get("entries", []), src, ver), rows
+                )
                 if trends:
                     parts += [
                         "",
@@ -413,10 +467,12 @@ def render_all(
     paths = render_plots(entries, out, source, version)
     # beside the paper's figures, the measured entries of the current task
     with_measured = source == "reported" and has_measured(entries)
-    if with_measured:
-        paths |= render_plots(entries, out, "submitted", MEASURED_VERSION, f"plots/{MEASURED_DIR}", "measured_")
     cross = cross_eval.load(directory, MEASURED_VERSION) if with_measured else None
     rows = cross_eval.current_rows(cross, entries) if cross is not None else {}
+    if with_measured:
+        paths |= render_plots(
+            entries, out, "submitted", MEASURED_VERSION, f"plots/{MEASURED_DIR}", "measured_", cross=rows
+        )
     if rows:
         plot = cross_eval.plot(rows, MEASURED_VERSION)
         paths["measured_cross_eval"] = _write_if_changed(out / "plots" / MEASURED_DIR / cross_eval.PLOT, plot)

@@ -20,10 +20,19 @@ from getup_bench.leaderboard.naming import (
     SCALING_KEYS,
     base_id,
     loo_task,
+    scale_specialist,
+    scale_task,
     specialist_task,
     token,
 )
-from getup_bench.leaderboard.render import MEASURED_VERSION, pick, scale_entry, scaling_trend, trend_text
+from getup_bench.leaderboard.render import (
+    MEASURED_VERSION,
+    pick,
+    scale_entry,
+    scale_points,
+    scaling_trend,
+    trend_text,
+)
 from getup_bench.leaderboard.tables import markdown_table
 from getup_bench.results import seed_rates
 
@@ -236,18 +245,35 @@ def loo_table(view: StudyView) -> Section:
 
 
 def scaling_table(view: StudyView) -> Section:
-    rows = []
+    points = scale_points(view.measured, SCALING_TARGET, view.cross)
+    rows, stand_in = [], None
     for k, key in enumerate(SCALING_KEYS, start=1):
-        entry = scale_entry(view.measured, SCALING_TARGET, key)
-        cell, ref = Cell(entry, SCALING_TARGET), Cell(scale_entry(view.paper, SCALING_TARGET, key), SCALING_TARGET)
-        task = base_id(entry["task"]["id"]) if entry else "—"
-        rows.append([str(k), f"`{task}`" if entry else task, str(len(cell.rates)) if cell.rates else "—",
-                     cell.per_seed(), cell.mean_ci(bold=True), _paper_text(ref)])  # fmt: skip
+        ref = Cell(scale_entry(view.paper, SCALING_TARGET, key), SCALING_TARGET)
+        point = points.get(k)
+        if point is None:
+            rows.append([str(k), "—", "—", "—", "—", _paper_text(ref)])
+            continue
+        mean, lo, hi = point.stat(SCALING_TARGET)
+        ci = f" [{lo:.1f}, {hi:.1f}]" if len(point.rates) > 1 else ""
+        source = f"`{point.source}`"
+        if point.entry is None:
+            source, stand_in = f"{source} specialists", point
+        rows.append([str(k), source, str(len(point.rates)), " / ".join(f"{100 * r:.0f}" for r in point.rates),
+                     f"**{mean:.1f}**{ci}", _paper_text(ref)])  # fmt: skip
     head = ["k", "task", "seeds", f"zero-shot on {token(SCALING_TARGET)} per seed %", "mean % [95 % CI]",
             "paper % [95 % CI] (seeds)"]  # fmt: skip
     after = []
-    for label, chosen in (("measured", view.measured), ("paper", view.paper)):
-        t = scaling_trend(chosen, SCALING_TARGET)
+    if stand_in is not None:
+        key = SCALING_KEYS[stand_in.k - 1]
+        robot = scale_specialist(SCALING_TARGET, key)
+        after.append(
+            f"k = {stand_in.k}: no `{scale_task(SCALING_TARGET, key)}` entry. It trains as the {token(robot)} "
+            f"specialist does (the same robot, reward and starts), so the seed policies of that specialist's entry "
+            f"`{view.cross[robot].entry_id[:8]}` on {token(SCALING_TARGET)} stand in (the cross-evaluation above); "
+            f"the paper's k = {stand_in.k} is {token(robot)} alone too."
+        )
+    for label, chosen, cross in (("measured", view.measured, view.cross), ("paper", view.paper, None)):
+        t = scaling_trend(chosen, SCALING_TARGET, cross)
         after.append(f"Trend, {label}: " + (trend_text(t) + f" (k = {', '.join(map(str, t.ks))}; {t.n_seeds} seeds)"
                                             if t else "needs entries at two k or more") + ".")  # fmt: skip
     target = token(SCALING_TARGET)
@@ -296,9 +322,12 @@ def goals(view: StudyView) -> Section:
             f", {', '.join(bar)})" if bar else ")")
     lines.append(f"- LOO zero-shot at or above the paper's mean on at least {LOO_GOAL} of {len(ROBOTS)} held-out "
                  f"robots: {len(above)} of {len(measured)} measured; {state}{baseline}.")  # fmt: skip
-    t = scaling_trend(view.measured, SCALING_TARGET)
+    t = scaling_trend(view.measured, SCALING_TARGET, view.cross)
+    missing = len(SCALING_KEYS) - (len(t.ks) if t else 0)
     if t is None or t.ci95 is None:
         state = "open (needs entries at two k or more" + (", with two seeds at one k at least)" if t else ")")
+    elif missing:  # the study measures every k; a slope through some of them is not its test
+        state = f"open (k = {', '.join(map(str, t.ks))} measured, {missing} k to go; so far {trend_text(t)})"
     else:
         state = "met: the CI excludes zero" if t.ci95[0] > 0 else "not met: the CI includes zero or less"
     lines.append(f"- A positive scaling trend on {token(SCALING_TARGET)}, tested: {state}.")
