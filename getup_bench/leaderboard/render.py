@@ -238,17 +238,15 @@ def plot_scaling(chosen: dict[str, dict[str, Any]], title: str, cross: dict[str,
         if np.all(np.isnan(stats[:, 0])) and np.isnan(d[0]):
             ax.text(3.5, 25, "no entries", ha="center", color="#666666")  # below the legend
         t = scaling_trend(chosen, target, cross)
-        if t is not None:
-            ax.text(0.03, 0.97, "trend " + trend_text(t), transform=ax.transAxes, fontsize=7, va="top")
         ax.set_xticks(ks)
         ax.set_xlim(0.6, len(SCALING_KEYS) + 0.4)
         ax.set_ylim(0, 105)
         ax.set_xlabel("number of training morphologies k")
-        ax.set_title(f"zero-shot on {token(target)}")
+        ax.set_title(f"zero-shot on {token(target)}" + (f"\ntrend {trend_text(t)}" if t else ""), fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="best")
     axes[0].set_ylabel("success %")
-    fig.suptitle(f"{title}: morphology scaling", fontsize=11)
+    fig.suptitle(f"{title}: morphology scaling", fontsize=11, y=1.06)
     data = _png(fig)
     plt.close(fig)
     return data
