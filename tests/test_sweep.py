@@ -644,6 +644,37 @@ def test_the_study_file_scales_the_recipe_by_training_robots():
         ), run.key.label
 
 
+def test_running_runs_report_their_logged_steps(tmp_path, capsys):
+    """A running run's progress is the last progress line of its log's last attempt: status shows
+    it and the ETA counts only the steps left."""
+    from getup_bench.agents.base import ProgressBar
+    from getup_bench.cli.sweep import cmd_status
+
+    done, running, pending = (Run(RunKey(f"GetUp-{r}-v2", "crossq", "cpu", 1), steps=1000) for r in ("Bez1", "Bez2", "Bez3"))
+    m = Manifest.open(tmp_path, SweepConfig("progress", [done, running, pending]))
+    m.records[done.key].state, m.records[done.key].duration_s = "done", 100.0
+    rec = m.records[running.key]
+    rec.state, rec.log = "running", "logs/bez2.log"
+    log = tmp_path / rec.log
+    log.parent.mkdir()
+    bar = ProgressBar(1000, "crossq seed 1", enabled=False)
+    bar.log_every_s = 0.0  # as into a log file, not a terminal: one line per update
+    log.write_text("\n=== 2026-12-24 10:00:00 getup-bench run ...\ncrossq seed 1: 900/1000 steps (90%), 9 steps/s\n")
+    assert m.steps_done(rec) == 900
+    with log.open("a") as f:  # a second attempt, resumed, before its first line
+        f.write("\n=== 2026-12-24 11:00:00 getup-bench run ...\n")
+    assert m.steps_done(rec) is None and m.eta_s(workers=1) == pytest.approx(0.1 * 2000)
+    capsys.readouterr()
+    bar.update(300)  # what ProgressBar logs is what the sweep reads back
+    with log.open("a") as f:
+        f.write(capsys.readouterr().err)
+    assert m.steps_done(rec) == 300 and m.eta_s(workers=1) == pytest.approx(0.1 * (700 + 1000))
+    assert m.steps_done(m.records[pending.key]) is None
+    m.save()
+    cmd_status(tmp_path)
+    assert "running  GetUp-Bez2-v2/crossq-cpu/seed-1  attempt 0, at 300 steps of 1,000 (30%)" in capsys.readouterr().out
+
+
 def test_eta_follows_the_training_steps_left(tmp_path):
     """Runs of k x the budget take k x as long: the ETA counts steps, not runs."""
     short = Run(RunKey("GetUp-Bez1-v2", "crossq", "cpu", 1), steps=300_000)

@@ -548,9 +548,19 @@ def export_torch_onnx(module: Any, path: str | os.PathLike) -> Path:
     return atomic_write_bytes(path, data)
 
 
+_PROGRESS_LINE = re.compile(r": (\d+)/(\d+) steps \(")
+
+
+def last_progress(text: str) -> tuple[int, int] | None:
+    """(steps done, steps in all) of the last line a :class:`ProgressBar` logged in ``text``."""
+    found = _PROGRESS_LINE.findall(text)
+    return (int(found[-1][0]), int(found[-1][1])) if found else None
+
+
 class ProgressBar:
     """Progress over environment steps with steps/s and the success rate of the last 100 episodes:
-    a tqdm bar on a terminal, else (a log file) one plain line every ``log_every_s`` seconds."""
+    a tqdm bar on a terminal, else (a log file) one plain line every ``log_every_s`` seconds
+    (:func:`last_progress` reads it back)."""
 
     def __init__(
         self, total: int, desc: str, enabled: bool = True, initial: int = 0, log_every_s: float = 60.0

@@ -213,7 +213,9 @@ def cmd_status(folder: Path) -> int:
         print(f"no sweep process holds {folder}; its {len(running)} 'running' run(s) were interrupted "
               "and will run again when the sweep is restarted")  # fmt: skip
     for r in running:
-        print(f"  running  {r.key.label}  attempt {r.attempts}")
+        steps, budget = m.steps_done(r), r.run.steps
+        at = "" if steps is None else f", at {steps:,} steps" + (f" of {budget:,} ({steps / budget:.0%})" if budget else "")
+        print(f"  running  {r.key.label}  attempt {r.attempts}{at}")
     for r in m.select(state="failed"):
         last = (r.error or "").strip().splitlines()
         print(f"  FAILED   {r.key.label}  attempts {r.attempts}: {last[-1] if last else '?'}")

@@ -18,6 +18,8 @@ MANIFEST = "sweep.json"
 FORMAT = "getup-bench-sweep/1"
 STATES = ("pending", "running", "done", "failed")
 ERROR_TAIL_CHARS = 2000
+LOG_TAIL_BYTES = 16_384  # a run's progress is read from its log's last lines
+ATTEMPT_HEADER = "\n=== "  # begins each attempt's part of a run's log (then its time and command)
 
 
 class ManifestError(ValueError):
@@ -179,8 +181,8 @@ class Manifest:
 
     def eta_s(self, workers: int, keys: set[RunKey] | None = None) -> float | None:
         """Time left for the runs not done, over ``workers``, at the finished runs' pace: seconds
-        per training step where every run's budget is known, else seconds per run (``None``
-        before the first run ends)."""
+        per training step where every run's budget is known (less the steps a running run's log
+        reports done), else seconds per run (``None`` before the first run ends)."""
         recs = self.select(keys)
         done = [r for r in recs if r.state == "done" and r.duration_s is not None]
         left = [r for r in recs if r.state in ("pending", "running")]
@@ -189,8 +191,25 @@ class Manifest:
         budgets = {r.key: _budget(r.run) for r in done + left}
         if all(budgets.values()):
             pace = sum(r.duration_s for r in done) / sum(budgets[r.key] for r in done)
-            return pace * sum(budgets[r.key] for r in left) / max(1, workers)
+            steps_left = sum(budgets[r.key] - min(budgets[r.key], self.steps_done(r) or 0) for r in left)
+            return pace * steps_left / max(1, workers)
         return sum(r.duration_s for r in done) / len(done) * len(left) / max(1, workers)
+
+    def steps_done(self, rec: RunRecord) -> int | None:
+        """The training steps a running run has logged so far (None: not running, or no line yet)."""
+        if rec.state != "running" or rec.log is None:
+            return None
+        try:
+            with (self.out_dir / rec.log).open("rb") as f:
+                f.seek(max(0, f.seek(0, 2) - LOG_TAIL_BYTES))
+                tail = f.read().decode(errors="replace")
+        except OSError:
+            return None
+        from getup_bench.agents.base import last_progress
+
+        # a log holds every attempt; the last attempt's header comes after the earlier ones' lines
+        progress = last_progress(tail.rsplit(ATTEMPT_HEADER, 1)[-1])
+        return progress[0] if progress else None
 
 
 def _budget(run: Run) -> int | None:

@@ -14,7 +14,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from getup_bench.sweep.manifest import ERROR_TAIL_CHARS
+from getup_bench.sweep.manifest import ATTEMPT_HEADER, ERROR_TAIL_CHARS
 from getup_bench.sweep.spec import Run, RunKey
 
 # runner(run, out_dir, env) -> path of the run's eval.json; raises on failure.
@@ -97,7 +97,7 @@ def run_one(
     log = log_path(run.key, out_dir)
     log.parent.mkdir(parents=True, exist_ok=True)
     with log.open("ab") as f:
-        f.write(f"\n=== {time.strftime('%Y-%m-%d %H:%M:%S')} {shlex.join(argv)}\n".encode())
+        f.write(f"{ATTEMPT_HEADER}{time.strftime('%Y-%m-%d %H:%M:%S')} {shlex.join(argv)}\n".encode())
         f.flush()
         start = f.tell()
         proc = subprocess.Popen(
