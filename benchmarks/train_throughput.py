@@ -20,6 +20,7 @@ import math
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -57,6 +58,9 @@ def updates_of(agent, preset: str, envs: int, steps: int) -> int:
         return max(0, vec - p.learning_starts) * p.updates_per_step
     if agent.name == "ppo":
         return math.ceil(steps / (envs * p.num_steps_per_env)) * p.num_learning_epochs * p.num_mini_batches
+    if hasattr(p, "gradient_steps"):  # the sb3 off-policy agents: train_freq vector steps per round
+        vec = max(0, steps - p.learning_starts) // envs
+        return vec // p.train_freq * p.gradient_steps
     raise SystemExit(f"no update schedule known for agent {agent.name!r}")
 
 
@@ -73,7 +77,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=4000, help="transitions per training run")
     ap.add_argument("--raw-steps", type=int, default=50, help="vector steps of the raw measurement")
     ap.add_argument("--json", help="also write the rows here")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--parallel", type=int, default=1, metavar="N",
+        help="N runs at once, each its own process with one torch thread (seeds SEED..SEED+N-1): "
+             "the rows then sum their env steps/s, as N seeds of a sweep share the machine",
+    )  # fmt: skip
     args = ap.parse_args(argv)
+    if args.parallel > 1:
+        return _parallel(args)
     raw = raw_rate(args.task, args.backend, args.device, args.envs, args.raw_steps)
     rows = []
     for item in args.agents:
@@ -81,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
         agent = get_agent(name)
         with tempfile.TemporaryDirectory() as out:
             t = time.perf_counter()
-            policy = agent.train(get_spec(args.task), args.steps, 0, out, backend=args.backend, device=args.device,
+            policy = agent.train(get_spec(args.task), args.steps, args.seed, out, backend=args.backend, device=args.device,
                                  num_envs=args.envs, preset=preset or None, progress=False)  # fmt: skip
             wall = time.perf_counter() - t
         steps = int(policy.env_steps or args.steps)
@@ -94,6 +106,46 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         print(f"| {r['agent']} | {r['env_steps']} | {r['wall_s']:.1f} | {r['train_steps_per_s']:.0f} | "
               f"{r['updates_per_s']:.1f} | {r['raw_steps_per_s']:.0f} | {r['ratio']:.3f} |")  # fmt: skip
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"meta": vars(args), "rows": rows}, f, indent=2)
+    return 0
+
+
+def _parallel(args: argparse.Namespace) -> int:
+    """Run ``args.parallel`` copies of this benchmark at once and sum what they measured."""
+    import os
+    import subprocess
+
+    base = ["--agents", *args.agents, "--task", args.task, "--backend", args.backend, "--device", args.device,
+            "--envs", str(args.envs), "--steps", str(args.steps), "--raw-steps", str(args.raw_steps)]  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    with tempfile.TemporaryDirectory() as tmp:
+        procs = []
+        t = time.perf_counter()
+        for i in range(args.parallel):
+            out = f"{tmp}/{i}.json"
+            cmd = [sys.executable, __file__, *base, "--seed", str(args.seed + i), "--json", out]
+            procs.append((out, subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL)))
+        if any(p.wait() for _, p in procs):
+            raise SystemExit("a parallel run failed")
+        wall = time.perf_counter() - t
+        runs = [json.loads(Path(out).read_text())["rows"] for out, _ in procs]
+    rows = []
+    for j, item in enumerate(args.agents):
+        mine = [r[j] for r in runs]
+        rows.append({"agent": item, "parallel": args.parallel, "envs": args.envs,
+                     "env_steps": sum(r["env_steps"] for r in mine), "wall_s": wall,
+                     "train_steps_per_s": sum(r["train_steps_per_s"] for r in mine),
+                     "per_run_steps_per_s": [r["train_steps_per_s"] for r in mine]})  # fmt: skip
+    print(f"task {args.task}, backend {args.backend}, device {args.device}, {args.envs} worlds, "
+          f"{args.parallel} runs at once")  # fmt: skip
+    print("| agent | runs | env steps, all runs | train env steps/s, summed | per run, min–max |")
+    print("|---|---:|---:|---:|---|")
+    for r in rows:
+        per = r["per_run_steps_per_s"]
+        print(f"| {r['agent']} | {r['parallel']} | {r['env_steps']} | {r['train_steps_per_s']:.0f} | "
+              f"{min(per):.0f}–{max(per):.0f} |")  # fmt: skip
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"meta": vars(args), "rows": rows}, f, indent=2)

@@ -100,3 +100,18 @@ def test_train_throughput_reports_training_beside_raw(tmp_path, capsys):
     assert [r["agent"] for r in rows] == ["fastsac:cpu", "ppo:fast"]
     assert all(r["raw_steps_per_s"] > 0 and r["train_steps_per_s"] > 0 for r in rows)
     assert "| fastsac:cpu |" in capsys.readouterr().out
+
+
+def test_train_throughput_sums_runs_side_by_side(tmp_path, capsys):
+    """--parallel N: N processes, one seed each, their env steps/s summed (the study's recipe)."""
+    bench = _load_script("train_throughput")
+    out = tmp_path / "p.json"
+    argv = ["--agents", "crossq:cpu-rise", "--envs", "4", "--steps", "64", "--parallel", "2", "--json", str(out)]
+    assert bench.main(argv) == 0
+    (row,) = json.loads(out.read_text())["rows"]
+    assert row["parallel"] == 2 and row["env_steps"] >= 128 and len(row["per_run_steps_per_s"]) == 2
+    assert row["train_steps_per_s"] == sum(row["per_run_steps_per_s"])
+    assert "| crossq:cpu-rise | 2 |" in capsys.readouterr().out
+    from getup_bench.agents import get_agent
+
+    assert bench.updates_of(get_agent("crossq"), "cpu-rise", 4, 2_000 + 400) == 100  # UTD 0.25 after the start
