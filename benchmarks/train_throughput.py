@@ -100,12 +100,19 @@ def main(argv: list[str] | None = None) -> int:
         rows.append({"agent": item, "envs": args.envs, "env_steps": steps, "wall_s": wall,
                      "train_steps_per_s": steps / wall, "updates_per_s": updates_of(agent, preset or agent.default_preset, args.envs, steps) / wall,
                      "raw_steps_per_s": raw, "ratio": steps / wall / raw})  # fmt: skip
-    print(f"task {args.task}, backend {args.backend}, device {args.device}, {args.envs} worlds")
-    print("| agent | env steps | wall s | train env steps/s | updates/s | raw env steps/s | train / raw |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
-    for r in rows:
-        print(f"| {r['agent']} | {r['env_steps']} | {r['wall_s']:.1f} | {r['train_steps_per_s']:.0f} | "
-              f"{r['updates_per_s']:.1f} | {r['raw_steps_per_s']:.0f} | {r['ratio']:.3f} |")  # fmt: skip
+    cells = [[r["agent"], str(r["env_steps"]), f"{r['wall_s']:.1f}", f"{r['train_steps_per_s']:.0f}",
+              f"{r['updates_per_s']:.1f}", f"{r['raw_steps_per_s']:.0f}", f"{r['ratio']:.3f}"] for r in rows]  # fmt: skip
+    head = ["agent", "env steps", "wall s", "train env steps/s", "updates/s", "raw env steps/s", "train / raw"]
+    return _report(args, "", head, cells, rows)
+
+
+def _report(args: argparse.Namespace, what: str, head: list[str], cells: list[list[str]], rows: list[dict]) -> int:
+    """Print the measurement as a markdown table (first column left-aligned) and write ``--json``."""
+    print(f"task {args.task}, backend {args.backend}, device {args.device}, {args.envs} worlds{what}")
+    print("| " + " | ".join(head) + " |")
+    print("|---|" + "---:|" * (len(head) - 1))
+    for c in cells:
+        print("| " + " | ".join(c) + " |")
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"meta": vars(args), "rows": rows}, f, indent=2)
@@ -138,18 +145,10 @@ def _parallel(args: argparse.Namespace) -> int:
                      "env_steps": sum(r["env_steps"] for r in mine), "wall_s": wall,
                      "train_steps_per_s": sum(r["train_steps_per_s"] for r in mine),
                      "per_run_steps_per_s": [r["train_steps_per_s"] for r in mine]})  # fmt: skip
-    print(f"task {args.task}, backend {args.backend}, device {args.device}, {args.envs} worlds, "
-          f"{args.parallel} runs at once")  # fmt: skip
-    print("| agent | runs | env steps, all runs | train env steps/s, summed | per run, min–max |")
-    print("|---|---:|---:|---:|---|")
-    for r in rows:
-        per = r["per_run_steps_per_s"]
-        print(f"| {r['agent']} | {r['parallel']} | {r['env_steps']} | {r['train_steps_per_s']:.0f} | "
-              f"{min(per):.0f}–{max(per):.0f} |")  # fmt: skip
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"meta": vars(args), "rows": rows}, f, indent=2)
-    return 0
+    cells = [[r["agent"], str(r["parallel"]), str(r["env_steps"]), f"{r['train_steps_per_s']:.0f}",
+              f"{min(r['per_run_steps_per_s']):.0f}–{max(r['per_run_steps_per_s']):.0f}"] for r in rows]  # fmt: skip
+    head = ["agent", "runs", "env steps, all runs", "train env steps/s, summed", "per run, min–max"]
+    return _report(args, f", {args.parallel} runs at once", head, cells, rows)
 
 
 if __name__ == "__main__":

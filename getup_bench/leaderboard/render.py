@@ -210,15 +210,15 @@ def plot_scaling(chosen: dict[str, dict[str, Any]], title: str, cross: dict[str,
         points = scale_points(chosen, target, cross)
         stats = np.array([points[k].stat(target) if k in points else (np.nan,) * 3 for k in ks])
         ax.plot(ks, stats[:, 0], "o-", color="C0", label="k training morphologies")
-        for k, point in points.items():  # a point that stands in for its scaling task says so
+        for k, point in points.items():  # its seeds; a point that stands in for its task says so
             if point.source == loo_task(target):
                 label = "LOO"
             elif point.entry is None:
                 label = point.source.removeprefix("GetUp-") + " specialist"
             else:
-                continue
-            ax.annotate(label, (k, stats[k - 1, 0]), textcoords="offset points", xytext=(6, 6), fontsize=7)
-        for k, point in points.items():
+                label = None
+            if label:
+                ax.annotate(label, (k, stats[k - 1, 0]), textcoords="offset points", xytext=(6, 6), fontsize=7)
             rates = 100 * np.array(point.rates)
             jitter = np.linspace(-0.12, 0.12, len(rates)) if len(rates) > 1 else np.zeros(len(rates))
             ax.plot(k + jitter, rates, ".", color="C0", alpha=0.45, markersize=4,
@@ -374,8 +374,8 @@ def readme(
     from getup_bench.leaderboard import cross_eval
 
     specialists = boards["specialist"]["entries"]
-    everything = [e for b in boards.values() for e in b["entries"]]
-    cross_rows = cross_eval.current_rows(cross, everything) if cross is not None else None
+    entries = [e for b in boards.values() for e in b["entries"]]
+    cross_rows = cross_eval.current_rows(cross, entries) if cross is not None else None
     parts = [
         "# getup-bench leaderboards",
         "",
@@ -409,7 +409,6 @@ def readme(
         ]
         from getup_bench.leaderboard.study import study_markdown
 
-        entries = everything
         if cross_rows:
             parts += [f"![Specialists on every robot](plots/{MEASURED_DIR}/{cross_eval.PLOT})", ""]
         parts += [f"## Cross-morphology study (measured, task {MEASURED_VERSION})", "",

@@ -64,15 +64,13 @@ class Cell:
         return self.entry["summary"][self.robot]["mean"] if self.rates else None
 
     def per_seed(self) -> str:
-        return " / ".join(f"{100 * r:.0f}" for r in self.rates) or "—"
+        return _per_seed(self.rates)
 
     def mean_ci(self, bold: bool = False) -> str:
         if not self.rates:
             return "—"
         row = self.entry["summary"][self.robot]
-        mean = f"{100 * row['mean']:.1f}"
-        ci = f" [{100 * row['ci95'][0]:.1f}, {100 * row['ci95'][1]:.1f}]" if row["ci95"] else ""
-        return (f"**{mean}**" if bold else mean) + ci
+        return _mean_ci(100 * row["mean"], [100 * x for x in row["ci95"]] if row["ci95"] else None, bold)
 
     def versus(self, ref: Cell) -> str:
         """``+1.2 (p = 0.34)``: the difference of means in points and Welch's p against ``ref``."""
@@ -81,6 +79,17 @@ class Cell:
         w = welch(self.rates, ref.rates)
         p = f" (p = {w.p:.2g})" if w.p is not None else ""
         return f"{100 * w.diff:+.1f}{p}"
+
+
+def _per_seed(rates) -> str:
+    """``50 / 60 / 69``: per-seed rates (fractions) in percent."""
+    return " / ".join(f"{100 * r:.0f}" for r in rates) or "—"
+
+
+def _mean_ci(mean: float, ci: list[float] | tuple[float, float] | None, bold: bool) -> str:
+    """``**59.7** [50.0, 69.0]`` from percentages."""
+    text = f"{mean:.1f}"
+    return (f"**{text}**" if bold else text) + (f" [{ci[0]:.1f}, {ci[1]:.1f}]" if ci else "")
 
 
 @dataclass
@@ -254,12 +263,11 @@ def scaling_table(view: StudyView) -> Section:
             rows.append([str(k), "—", "—", "—", "—", _paper_text(ref)])
             continue
         mean, lo, hi = point.stat(SCALING_TARGET)
-        ci = f" [{lo:.1f}, {hi:.1f}]" if len(point.rates) > 1 else ""
         source = f"`{point.source}`"
         if point.entry is None:
             source, stand_in = f"{source} specialists", point
-        rows.append([str(k), source, str(len(point.rates)), " / ".join(f"{100 * r:.0f}" for r in point.rates),
-                     f"**{mean:.1f}**{ci}", _paper_text(ref)])  # fmt: skip
+        rows.append([str(k), source, str(len(point.rates)), _per_seed(point.rates),
+                     _mean_ci(mean, (lo, hi) if len(point.rates) > 1 else None, bold=True), _paper_text(ref)])  # fmt: skip
     head = ["k", "task", "seeds", f"zero-shot on {token(SCALING_TARGET)} per seed %", "mean % [95 % CI]",
             "paper % [95 % CI] (seeds)"]  # fmt: skip
     after = []

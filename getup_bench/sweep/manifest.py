@@ -191,7 +191,7 @@ class Manifest:
         budgets = {r.key: _budget(r.run) for r in done + left}
         if all(budgets.values()):
             pace = sum(r.duration_s for r in done) / sum(budgets[r.key] for r in done)
-            steps_left = sum(budgets[r.key] - min(budgets[r.key], self.steps_done(r) or 0) for r in left)
+            steps_left = sum(max(0, budgets[r.key] - (self.steps_done(r) or 0)) for r in left)
             return pace * steps_left / max(1, workers)
         return sum(r.duration_s for r in done) / len(done) * len(left) / max(1, workers)
 
