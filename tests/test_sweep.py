@@ -688,3 +688,21 @@ def test_eta_follows_the_training_steps_left(tmp_path):
     m = Manifest.open(tmp_path / "b", SweepConfig("eta", [short, long, odd]))
     m.records[short.key].state, m.records[short.key].duration_s = "done", 3000.0
     assert m.eta_s(workers=1) == pytest.approx(2 * 3000)
+
+
+def test_eta_takes_each_groups_own_pace_and_copied_runs_wall_time(tmp_path):
+    """A group with a finished run is timed at its own pace, the others at every finished run's;
+    a run copied in without the sweep's timing counts with its eval.json's wall time."""
+    one = Run(RunKey("GetUp-Bez1-v2", "crossq", "cpu", 1), steps=300_000)
+    loo1, loo2 = (Run(RunKey("GetUp-LOO-Bez1-v2", "crossq", "cpu", s), steps=1_800_000) for s in (1, 2))
+    other = Run(RunKey("GetUp-LOO-Bez2-v2", "crossq", "cpu", 1), steps=1_800_000)
+    m = Manifest.open(tmp_path, SweepConfig("pace", [one, loo1, loo2, other]))
+    m.records[one.key].state, m.records[one.key].duration_s = "done", 3000.0  # 0.01 s a step
+    m.records[loo1.key].state = "done"  # copied in: no duration, 0.005 s a step in its eval.json
+    seed = loo1.key.seed_dir(tmp_path)
+    seed.mkdir(parents=True)
+    (seed / "eval.json").write_text(json.dumps({"seed": 1, "wall_time_s": 9000.0, "per_robot": {
+        "Bez1": {"successes": 1, "episodes": 2}}}))
+    assert m.run_time(m.records[loo1.key]) == 9000.0
+    pooled = (3000.0 + 9000.0) / 2_100_000
+    assert m.eta_s(workers=1) == pytest.approx(9000.0 + pooled * 1_800_000)

@@ -181,19 +181,40 @@ class Manifest:
 
     def eta_s(self, workers: int, keys: set[RunKey] | None = None) -> float | None:
         """Time left for the runs not done, over ``workers``, at the finished runs' pace: seconds
-        per training step where every run's budget is known (less the steps a running run's log
-        reports done), else seconds per run (``None`` before the first run ends)."""
+        per training step where every run's budget is known (those of its own group where one of
+        them is done, else of every finished run; less the steps a running run's log reports
+        done), else seconds per run (``None`` before the first run ends)."""
         recs = self.select(keys)
-        done = [r for r in recs if r.state == "done" and r.duration_s is not None]
+        done = [(r, t) for r in recs if r.state == "done" and (t := self.run_time(r)) is not None]
         left = [r for r in recs if r.state in ("pending", "running")]
         if not done:
             return None
-        budgets = {r.key: _budget(r.run) for r in done + left}
-        if all(budgets.values()):
-            pace = sum(r.duration_s for r in done) / sum(budgets[r.key] for r in done)
-            steps_left = sum(max(0, budgets[r.key] - (self.steps_done(r) or 0)) for r in left)
-            return pace * steps_left / max(1, workers)
-        return sum(r.duration_s for r in done) / len(done) * len(left) / max(1, workers)
+        budgets = {r.key: _budget(r.run) for r in [r for r, _ in done] + left}
+        if not all(budgets.values()):
+            return sum(t for _, t in done) / len(done) * len(left) / max(1, workers)
+        seconds, steps = Counter(), Counter()
+        for r, t in done:
+            seconds[r.key.group] += t
+            steps[r.key.group] += budgets[r.key]
+        pace = sum(seconds.values()) / sum(steps.values())
+        left_s = sum(
+            (seconds[g] / steps[g] if (g := r.key.group) in steps else pace)
+            * max(0, budgets[r.key] - (self.steps_done(r) or 0))
+            for r in left
+        )
+        return left_s / max(1, workers)
+
+    def run_time(self, rec: RunRecord) -> float | None:
+        """A finished run's train + evaluation time as its ``eval.json`` records it (every attempt
+        of a resumed seed, also of a run copied in from elsewhere); the sweep's timing of its last
+        attempt where that is missing."""
+        from getup_bench.sweep.collect import read_eval
+
+        try:
+            wall = read_eval(rec.key, self.out_dir).get("wall_time_s")
+        except (OSError, ValueError):
+            wall = None
+        return float(wall) if isinstance(wall, int | float) else rec.duration_s
 
     def steps_done(self, rec: RunRecord) -> int | None:
         """The training steps a running run has logged so far (None: not running, or no line yet)."""

@@ -10,8 +10,7 @@ from typing import Any
 from getup_bench._io import atomic_write_bytes, atomic_write_text
 from getup_bench.results import ResultError, load_result
 from getup_bench.results.compare import compare_results
-from getup_bench.sweep.collect import read_eval
-from getup_bench.sweep.manifest import Manifest, RunRecord, format_duration
+from getup_bench.sweep.manifest import Manifest, format_duration
 from getup_bench.sweep.spec import RunKey
 
 
@@ -153,21 +152,11 @@ def _plots(
     return lines
 
 
-def _run_time(rec: RunRecord, out_dir: Path) -> float | None:
-    """A finished run's train + evaluation time as its eval.json records it (every attempt of a
-    resumed seed); the sweep's timing of its last attempt where that is missing."""
-    try:
-        wall = read_eval(rec.key, out_dir).get("wall_time_s")
-    except (OSError, ValueError):
-        wall = None
-    return float(wall) if isinstance(wall, int | float) else rec.duration_s
-
-
 def write_report(m: Manifest, keys: set[RunKey] | None = None) -> Path:
     """Write ``report.md`` (and ``plots/``) for the runs of the sweep in ``m.out_dir``."""
     recs = m.select(keys)
     c = {s: sum(r.state == s for r in recs) for s in ("done", "running", "failed", "pending")}
-    durations = [t for r in recs if r.state == "done" and (t := _run_time(r, m.out_dir)) is not None]
+    durations = [t for r in recs if r.state == "done" and (t := m.run_time(r)) is not None]
     groups = sorted({r.key.group for r in recs if r.state == "done"})
     bases = {r.key.group: r.run.base_preset for r in recs if r.run.base_preset}
     results = {}
