@@ -399,7 +399,16 @@ def test_report_draws_one_curve_for_a_schedule_scaled_by_k(tmp_path, write_eval)
     run_sweep(cfg, tmp_path, workers=2, runner=Recorder(write_eval), progress=False)
     section = (tmp_path / "report.md").read_text().split("## Scaling trend")[1]
     assert "zero-default:" in section and "| Wolfgang | 1, 2, 6 | 6 |" in section
-    assert "zero-default+" not in section
+    assert "zero-default+" not in section and "k = 1 is not in this folder" not in section
+
+
+def test_report_says_where_k1_is_measured_when_the_sweep_lacks_it(tmp_path, write_eval):
+    """A study without the k = 1 runs (its specialist stands in) says so beside its trend."""
+    cfg = SweepConfig("scale", grid(["GetUp-Scale-Wolfgang-k2-v0", "GetUp-LOO-Wolfgang-v0"], ["zero"], ["default"], (0, 1), steps=200))
+    run_sweep(cfg, tmp_path, workers=2, runner=Recorder(write_eval), progress=False)
+    section = (tmp_path / "report.md").read_text().split("## Scaling trend")[1]
+    assert "| Wolfgang | 2, 6 | 4 |" in section
+    assert "zero-default, Wolfgang: k = 1 is not in this folder. It trains as the `GetUp-OP3Rot` specialist" in section
 
 
 def test_runs_start_in_the_order_the_file_lists_them(tmp_path, write_eval):

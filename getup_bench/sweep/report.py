@@ -105,7 +105,8 @@ def _by_agent(
 def _trends(results: Results, paper: dict[str, Any], bases: dict[tuple[str, str, str], str]) -> list[str]:
     """The scaling trend (slope per added morphology, CI, p) of each agent's and the paper's k1..k6 runs."""
     try:
-        from getup_bench.leaderboard.render import trend_table
+        from getup_bench.leaderboard.naming import SCALING_TARGETS, scale_specialist, specialist_task, token
+        from getup_bench.leaderboard.render import scale_points, trend_table
     except ImportError as exc:
         return [f"_Trend skipped: {exc}._"]
     by_agent = _by_agent(results, bases)
@@ -114,6 +115,15 @@ def _trends(results: Results, paper: dict[str, Any], bases: dict[tuple[str, str,
         rows = trend_table(chosen)
         if rows:
             lines += [f"{label}:", "", *rows, ""]
+        for target in SCALING_TARGETS:
+            points = scale_points(chosen, target)
+            if points and 1 not in points and (robot := scale_specialist(target, "k1")):
+                lines += [
+                    f"{label}, {token(target)}: k = 1 is not in this folder. It trains as the "
+                    f"`{specialist_task(robot)}` specialist does; its seeds on {token(target)} are measured by "
+                    "`getup-bench leaderboard cross-eval` and stand in on the leaderboard's curve.",
+                    "",
+                ]
     paper_rows = trend_table(paper) if lines and paper else []
     if paper_rows:
         lines += ["paper (reported):", "", *paper_rows, ""]
