@@ -90,9 +90,9 @@ def test_the_study_tables_in_results_md_match_the_leaderboards():
 
 def test_the_committed_cross_evaluation_covers_the_study_specialists():
     """leaderboards/cross-eval-v2.json has every seed of each specialist the study uses, and each
-    seed's rate on its own robot reproduces the entry's claim (inside the 95 % Wilson interval)."""
-    from getup_bench.eval.stats import wilson
+    seed's rate on its own robot reproduces the entry's claim (as `getup-bench verify` judges it)."""
     from getup_bench.leaderboard import cross_eval, store
+    from getup_bench.leaderboard.verify import agrees
 
     board = ROOT / "leaderboards"
     entries = store.all_entries(board)
@@ -103,9 +103,8 @@ def test_the_committed_cross_evaluation_covers_the_study_specialists():
     for robot, entry in chosen.items():
         claimed = {s["seed"]: s["per_robot"][robot] for s in entry["seeds"]}
         for seed in data["rows"][robot]["seeds"]:
-            own = seed["per_robot"][robot]
-            lo, hi = wilson(own["successes"], own["episodes"])
-            assert lo - 1e-12 <= claimed[seed["seed"]]["success_rate"] <= hi + 1e-12, (robot, seed["seed"])
+            own, claim = seed["per_robot"][robot], claimed[seed["seed"]]
+            assert agrees(claim["successes"], claim["episodes"], own["successes"], own["episodes"])[0], (robot, seed["seed"])
 
 
 def _expand(pattern: str) -> list[str]:

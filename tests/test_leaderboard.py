@@ -436,6 +436,18 @@ def test_verify_round_trip(board, tmp_path, monkeypatch, capsys):
     assert entry["entry_id"] == store.entry_id(entry)  # verification does not change the content hash
 
 
+def test_two_counts_agree_when_either_rate_is_inside_the_others_interval():
+    """One turned episode at a bound reproduces (99 of 100 against a claimed 100 %, whose 95 %
+    Wilson interval the re-measured count's excludes); counts 12 episodes apart do not."""
+    from getup_bench.leaderboard.verify import agrees
+
+    ok, measured_ci, claimed_ci = agrees(100, 100, 99, 100)
+    assert ok and measured_ci[1] < 1.0 <= claimed_ci[1]
+    assert agrees(0, 100, 1, 100)[0] and agrees(47, 100, 48, 100)[0]
+    assert not agrees(50, 100, 62, 100)[0] and not agrees(62, 100, 50, 100)[0]
+    assert not agrees(100, 100, 94, 100)[0]
+
+
 def test_verified_needs_every_seed(board, tmp_path, monkeypatch, capsys):
     res = make_result(tmp_path / "r.json", rates=(0.5, 0.62))
     sub = submit(res, board, name="me", policy_path=tiny_onnx(tmp_path / "seed1.onnx"), render=False)

@@ -1,10 +1,14 @@
 """Verifying an entry: re-evaluate every stored seed's ONNX policy on the fixed evaluation banks.
 
 Each stored policy is one seed's policy, so its claimed per-robot rates are that seed's rates. A
-seed reproduces when every claimed rate lies inside the 95 % Wilson interval of the re-measured
-rate (successes / episodes of the one deterministic policy on the same banks); on the machine
-that produced it the re-measured rate is the claimed one. The entry becomes ``verified`` when
-every seed of the result has a stored policy and every one reproduced.
+seed reproduces when, on every robot, its claimed and re-measured counts agree: the claimed rate
+lies inside the 95 % Wilson interval of the re-measured count, or the re-measured rate inside
+that of the claimed count. Both are counts of the one deterministic policy on the same banks, yet
+the ONNX export and another machine's floating point may turn an episode or two; the interval of
+either count holds the other's rate unless they differ by more than such noise. Taking both
+directions keeps one turned episode at 100 % from failing (the interval of 99 of 100 excludes
+100 %). The entry becomes ``verified`` when every seed of the result has a stored policy and
+every one reproduced.
 """
 
 from __future__ import annotations
@@ -20,7 +24,10 @@ from getup_bench.leaderboard.submit import SubmissionError, check_against_instal
 from getup_bench.results import collect_versions, wiring
 from getup_bench.results.core import now_iso
 
-TOLERANCE = "every claimed per-robot rate inside the 95 % Wilson interval of the re-measured rate"
+TOLERANCE = (
+    "every claimed per-robot rate inside the 95 % Wilson interval of the re-measured count, "
+    "or the re-measured rate inside that of the claimed count"
+)
 
 
 class VerificationError(ValueError):
@@ -35,11 +42,22 @@ class Verification:
     gaps: list[str]
 
 
-def _claimed(entry: dict[str, Any], seed: int) -> dict[str, float]:
+def _claimed(entry: dict[str, Any], seed: int) -> dict[str, dict[str, Any]]:
+    """The seed's claimed per-robot record: ``success_rate``, ``successes``, ``episodes``."""
     rec = next((s for s in entry["seeds"] if s["seed"] == seed), None)
     if rec is None:
         raise VerificationError(f"entry {entry['entry_id']}: policy seed {seed} is not among its seeds")
-    return {r: v["success_rate"] for r, v in rec["per_robot"].items()}
+    return rec["per_robot"]
+
+
+def agrees(claimed_k: int, claimed_n: int, k: int, n: int) -> tuple[bool, tuple[float, float], tuple[float, float]]:
+    """Whether two counts of one policy on one bank agree (either rate inside the other count's
+    95 % Wilson interval), with both intervals (re-measured, claimed)."""
+    lo, hi = wilson(k, n)
+    c_lo, c_hi = wilson(claimed_k, claimed_n)
+    rate, measured = claimed_k / claimed_n, k / n
+    eps = 1e-12
+    return (lo - eps <= rate <= hi + eps) or (c_lo - eps <= measured <= c_hi + eps), (lo, hi), (c_lo, c_hi)
 
 
 def _check_seed(entry, policy, directory: Path, spec, max_onnx_bytes: int) -> dict[str, Any]:
@@ -51,14 +69,14 @@ def _check_seed(entry, policy, directory: Path, spec, max_onnx_bytes: int) -> di
     claimed = _claimed(entry, policy["seed"])
     measured = wiring.evaluate_policy(policy_fn, spec, robots=list(claimed), episodes=None)
     per_robot: dict[str, dict[str, Any]] = {}
-    for robot, rate in claimed.items():
+    for robot, claim in claimed.items():
         if robot not in measured:
             raise VerificationError(f"the evaluator returned no result for {robot}")
         m = measured[robot]
         k, n = int(m["successes"]), int(m["episodes"])
-        lo, hi = wilson(k, n)
-        per_robot[robot] = {"claimed": rate, "measured": k / n, "successes": k, "episodes": n,
-                            "ci95": [lo, hi], "ok": lo - 1e-12 <= rate <= hi + 1e-12}  # fmt: skip
+        ok, ci, claimed_ci = agrees(int(claim["successes"]), int(claim["episodes"]), k, n)
+        per_robot[robot] = {"claimed": claim["success_rate"], "measured": k / n, "successes": k, "episodes": n,
+                            "ci95": list(ci), "claimed_ci95": list(claimed_ci), "ok": ok}  # fmt: skip
     return {"seed": policy["seed"], "ok": all(v["ok"] for v in per_robot.values()), "per_robot": per_robot}
 
 
