@@ -448,6 +448,17 @@ def test_two_counts_agree_when_either_rate_is_inside_the_others_interval():
     assert not agrees(100, 100, 94, 100)[0]
 
 
+def test_verify_passes_one_turned_episode_at_100_percent(board, tmp_path, monkeypatch, capsys):
+    res = make_result(tmp_path / "r.json", rates=(1.0,))
+    sub = submit(res, board, name="me", policies_dir=_policies(tmp_path / "run", 1), render=False)
+    monkeypatch.setattr(wiring, "evaluate_policy", _fake_evaluator(lambda r: 0.99))
+    assert main(["verify", sub.entry_id, "--leaderboards", str(board), "--no-render"]) == 0
+    out = capsys.readouterr().out
+    assert "measured  99.0% (99/100, 95% CI 94.6-99.8), claimed's 95% CI 96.3-100.0  ok" in out
+    _, entry = store.find_entry(board, sub.entry_id)
+    assert entry["status"] == "verified"
+
+
 def test_verified_needs_every_seed(board, tmp_path, monkeypatch, capsys):
     res = make_result(tmp_path / "r.json", rates=(0.5, 0.62))
     sub = submit(res, board, name="me", policy_path=tiny_onnx(tmp_path / "seed1.onnx"), render=False)

@@ -18,9 +18,13 @@ def run(args: argparse.Namespace) -> int:
     for rec in v.seeds:
         for robot, r in rec["per_robot"].items():
             lo, hi = r["ci95"]
-            print(f"seed {rec['seed']:<4} {robot:10s} claimed {100 * r['claimed']:5.1f}%  "
-                  f"measured {100 * r['measured']:5.1f}% ({r['successes']}/{r['episodes']}, "
-                  f"95% CI {100 * lo:.1f}-{100 * hi:.1f})  {'ok' if r['ok'] else 'OUTSIDE'}")  # fmt: skip
+            line = (f"seed {rec['seed']:<4} {robot:10s} claimed {100 * r['claimed']:5.1f}%  "
+                    f"measured {100 * r['measured']:5.1f}% ({r['successes']}/{r['episodes']}, "
+                    f"95% CI {100 * lo:.1f}-{100 * hi:.1f})")  # fmt: skip
+            if "claimed_ci95" in r and not lo <= r["claimed"] <= hi:  # the claimed count's interval decides
+                c_lo, c_hi = r["claimed_ci95"]
+                line += f", claimed's 95% CI {100 * c_lo:.1f}-{100 * c_hi:.1f}"
+            print(f"{line}  {'ok' if r['ok'] else 'OUTSIDE'}")
     for gap in v.gaps:
         print(f"  {gap}")
     print(f"entry {v.entry_id}: {'verified' if v.passed else 'NOT verified'}")
