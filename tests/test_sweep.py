@@ -361,9 +361,15 @@ def test_status_and_report_count_the_last_sweep_file_only(tmp_path, write_eval, 
     cmd_status(tmp_path)
     shown = capsys.readouterr().out
     assert "2/2 done, 0 running, 0 failed, 0 pending" in shown
-    assert "and 3 run(s) of earlier sweep files, not in this one (3 done; their results stay)" in shown
+    assert "and 3 finished run(s) of earlier sweep files, not in this one (their results stay)\n" in shown
     cmd_report(tmp_path)
     assert "- runs: 2 (2 done, 0 failed" in (tmp_path / "report.md").read_text()
+    m.outside_plan()[0].state = "pending"  # an earlier file's run that never finished
+    m.save()
+    cmd_status(tmp_path)
+    assert "and 2 finished run(s) of earlier sweep files, not in this one (their results stay); 1 more they listed did not finish" in capsys.readouterr().out
+    m.outside_plan()[0].state = "done"
+    m.save()
     # a manifest written before plans were kept counts every record
     data = json.loads(m.path.read_text())
     del data["plan"]

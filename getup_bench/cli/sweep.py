@@ -207,7 +207,8 @@ def cmd_status(folder: Path) -> int:
     print(f"sweep {m.name} in {folder}: {status_line(m, m.plan_keys, int(m.meta.get('workers') or 1))}")
     if old := m.outside_plan():
         done = sum(r.state == "done" for r in old)
-        print(f"  and {len(old)} run(s) of earlier sweep files, not in this one ({done} done; their results stay)")
+        never = f"; {len(old) - done} more they listed did not finish" if len(old) > done else ""
+        print(f"  and {done} finished run(s) of earlier sweep files, not in this one (their results stay){never}")
     running = m.select(state="running")
     if running and not live:
         print(f"no sweep process holds {folder}; its {len(running)} 'running' run(s) were interrupted "
