@@ -189,7 +189,7 @@ class Manifest:
         left = [r for r in recs if r.state in ("pending", "running")]
         if not done:
             return None
-        budgets = {r.key: _budget(r.run) for r in [r for r, _ in done] + left}
+        budgets = {r.key: _budget(r.run) for r in [*(r for r, _ in done), *left]}
         if not all(budgets.values()):
             return sum(t for _, t in done) / len(done) * len(left) / max(1, workers)
         seconds, steps = Counter(), Counter()
