@@ -78,3 +78,16 @@ def test_submit_replaces_the_earlier_entry_and_verifies(tool, tmp_path, capsys, 
     assert [(e["status"], len(e["seeds"])) for e in entries] == [("verified", 2)]  # the one-seed entry left
     assert tool.main([str(sweep), "--verify"]) == 2
     assert "--verify needs --submit NAME" in capsys.readouterr().err
+
+
+def test_figure_draws_the_harvested_seeds_selection_checks(tool, tmp_path, capsys, monkeypatch):
+    sweep, dest, png = tmp_path / "sweep", tmp_path / "dest", tmp_path / "img" / "checks.png"
+    _sweep(sweep, "0")
+    monkeypatch.setattr(tool.store, "all_entries", lambda d: [])
+    assert tool.main([str(sweep), "--dest", str(dest), "--figure", str(png)]) == 0
+    assert not png.exists()  # the zero agent's train.json has no selection checks
+    train = sweep / "GetUp-Bez1-v0" / "zero-default" / "seed-0" / "train.json"
+    checks = [{"steps": 10, "stood": 1, "episodes": 20}, {"steps": 20, "stood": 4, "episodes": 20}]
+    train.write_text(json.dumps({**json.loads(train.read_text()), "selection": {"selected_steps": 20, "checks": checks}}))
+    assert tool.main([str(sweep), "--dest", str(dest), "--figure", str(png)]) == 0
+    assert f"wrote {png} (1 seeds)" in capsys.readouterr().out and png.read_bytes().startswith(b"\x89PNG")

@@ -417,6 +417,19 @@ def test_report_says_where_k1_is_measured_when_the_sweep_lacks_it(tmp_path, writ
     assert "zero-default, Wolfgang: k = 1 is not in this folder. It trains as the `GetUp-OP3Rot` specialist" in section
 
 
+def test_report_plots_the_finished_seeds_selection_checks(tmp_path, write_eval):
+    run_sweep(small(), tmp_path, workers=2, runner=Recorder(write_eval), progress=False)
+    assert "selection_checks.png" not in (tmp_path / "report.md").read_text()  # no seed has checks
+    from getup_bench.sweep.report import write_report
+
+    seed_dir = tmp_path / TASKS[0] / "zero-default" / "seed-0"
+    checks = [{"steps": 100, "stood": 3, "episodes": 20}, {"steps": 200, "stood": 9, "episodes": 20}]
+    (seed_dir / "train.json").write_text(json.dumps({"selection": {"selected_steps": 200, "checks": checks}}))
+    report = write_report(Manifest.load(tmp_path)).read_text()
+    assert "![training: selection checks](plots/selection_checks.png)" in report
+    assert (tmp_path / "plots" / "selection_checks.png").read_bytes().startswith(b"\x89PNG")
+
+
 def test_runs_start_in_the_order_the_file_lists_them(tmp_path, write_eval):
     data = {"agent": "zero", "seeds": "1", "grid": [{"tasks": ["GetUp-Wolfgang-v0", "GetUp-Bez1-v0"]}]}
     rec = Recorder(write_eval)

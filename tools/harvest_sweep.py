@@ -10,7 +10,8 @@ copied only once its evaluation is complete.
 It then prints the `getup-bench submit` command for each group that gained seeds, with
 ``--replaces`` naming the group's entry already on the leaderboards (its seeds are a subset).
 With ``--submit NAME`` it runs them instead (``--verify``: and re-evaluates each new entry's
-policies), then renders the leaderboards once.
+policies), then renders the leaderboards once. ``--figure PNG`` draws the harvested seeds'
+selection checks over training.
 
     python tools/harvest_sweep.py runs/study --submit "my lab (CrossQ cpu-rise)" --verify
 """
@@ -117,6 +118,21 @@ def submit_all(subs: list[Submission], leaderboards: Path, name: str, verify: bo
         render_all(leaderboards)
 
 
+def draw_training(sweep: Path, dest: Path, figure: Path) -> None:
+    """The selection checks of the sweep's seeds copied to ``dest`` (its earlier sweep files' too)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from getup_bench._io import atomic_write_bytes
+    from getup_bench.sweep.curves import plot_selection_checks, selection_checks
+
+    m = Manifest.load(sweep)
+    curves = selection_checks(dest, {(k.task, f"{k.agent}-{k.preset}") for k in m.records})
+    if curves:
+        atomic_write_bytes(figure, plot_selection_checks(curves, f"{m.name}: selection checks of the finished seeds"))
+        print(f"wrote {figure} ({len(curves)} seeds)")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("sweep", type=Path, help="the sweep folder (holds sweep.json)")
@@ -124,6 +140,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--leaderboards", type=Path, default=store.default_dir(), help="default: leaderboards/")
     ap.add_argument("--submit", metavar="NAME", help="submit each group that gained seeds under this name")
     ap.add_argument("--verify", action="store_true", help="with --submit: re-evaluate each new entry's policies")
+    ap.add_argument(
+        "--figure", type=Path, metavar="PNG", help="also draw the harvested seeds' selection checks over training here"
+    )
     args = ap.parse_args(argv)
     if args.verify and not args.submit:
         print("harvest_sweep: --verify needs --submit NAME (the submitter's name)", file=sys.stderr)
@@ -132,6 +151,8 @@ def main(argv: list[str] | None = None) -> int:
         subs = harvest(args.sweep, args.dest, args.leaderboards)
         if args.submit:
             submit_all(subs, args.leaderboards, args.submit, args.verify)
+        if args.figure:
+            draw_training(args.sweep, args.dest, args.figure)
     except (ManifestError, ResultError, OSError, SubmissionError, VerificationError, store.LeaderboardError) as exc:
         print(f"harvest_sweep: {exc}", file=sys.stderr)
         return 2

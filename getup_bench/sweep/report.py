@@ -162,6 +162,23 @@ def _plots(
     return lines
 
 
+def _training_plot(out_dir: Path, groups: set[tuple[str, str, str]]) -> list[str]:
+    """The finished seeds' selection checks over training (:mod:`getup_bench.sweep.curves`)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from getup_bench.sweep.curves import plot_selection_checks, selection_checks
+    except ImportError as exc:
+        return [f"_Training plot skipped: {exc}._"]
+    curves = selection_checks(out_dir, {(task, f"{agent}-{preset}") for task, agent, preset in groups})
+    if not curves:
+        return []
+    path = out_dir / "plots" / "selection_checks.png"
+    atomic_write_bytes(path, plot_selection_checks(curves, "Training: the selection checks of each finished seed"))
+    return [f"![training: selection checks]({path.relative_to(out_dir)})"]
+
+
 def write_report(m: Manifest, keys: set[RunKey] | None = None) -> Path:
     """Write ``report.md`` (and ``plots/``) for the runs of the sweep in ``m.out_dir``."""
     recs = m.select(keys)
@@ -220,7 +237,7 @@ def write_report(m: Manifest, keys: set[RunKey] | None = None) -> Path:
                 "",
                 *trends,
             ]
-        plots = _plots(m.out_dir, results, paper, bases)
+        plots = _plots(m.out_dir, results, paper, bases) + _training_plot(m.out_dir, set(results))
         if plots:
             lines += ["## Plots", "", *[p + "\n" for p in plots]]
     else:
