@@ -680,6 +680,17 @@ def test_selection_keeps_the_model_that_stood_most_and_goes_on_after_a_resume(ti
     assert sorted(f.name for f in tmp_path.glob("selected-*.zip")) == ["selected-180.zip"]
 
 
+def test_each_selection_check_is_a_line_of_the_log(tiny_presets, tmp_path, monkeypatch, capsys):
+    _with_selection(monkeypatch)
+    _scripted_checks(monkeypatch, {60: 2, 120: 1})
+    get_agent("crossq").train(SPEC, 120, 0, tmp_path, preset="tiny-select", progress=True, train_bank_size=32)
+    lines = [x for x in capsys.readouterr().err.splitlines() if "selection check" in x]
+    assert lines == [
+        "crossq seed 0: selection check at 60 steps: 2/3 training starts stood (best 2 at 60)",
+        "crossq seed 0: selection check at 120 steps: 1/3 training starts stood (best 2 at 60)",
+    ]
+
+
 def test_a_resumed_selection_checks_the_steps_an_uninterrupted_one_checks(tiny_presets, tmp_path, monkeypatch):
     """Resumed from a checkpoint between two checks (here the end of a shorter run), the checks go on
     at the multiples of ``select_every``, not ``select_every`` after the resume."""

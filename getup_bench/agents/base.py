@@ -600,6 +600,13 @@ class ProgressBar:
                 )  # fmt: skip
                 self._mark = (now, self.done)
 
+    def note(self, text: str) -> None:
+        """One line ``<desc>: <text>`` beside the progress (above a tqdm bar; in the log otherwise)."""
+        if self.bar is not None:
+            self.bar.write(f"{self.desc}: {text}", file=sys.stderr)
+        elif self.log_every_s is not None:
+            print(f"{self.desc}: {text}", file=sys.stderr, flush=True)
+
     @property
     def success_rate(self) -> float:
         return float(np.mean(self.window)) if self.window else float("nan")

@@ -408,9 +408,12 @@ class SelectionCallback(BaseCallback):
     STATE = "getup_selection_state"
     PATTERN = "selected-*.zip"
 
-    def __init__(self, out_dir: Path, every: int, check, policy_class: type[SB3Policy]):
+    def __init__(
+        self, out_dir: Path, every: int, check, policy_class: type[SB3Policy], bar: ProgressBar | None = None
+    ):
         super().__init__()
         self.out_dir, self.every, self.check, self.policy_class = out_dir, every, check, policy_class
+        self.bar = bar  # each check is noted beside the progress
         self.last = 0
 
     @property
@@ -459,8 +462,14 @@ class SelectionCallback(BaseCallback):
             score = {"steps": int(self.num_timesteps), **self.check(self.policy_class(self.model))}
         self.state["checks"].append(score)
         self.logger.record("eval/training_starts_stood", score["stood"] / score["episodes"])
-        if self.best() is score:
+        best = self.best()
+        if best is score:
             save_atomically(self.selected_file(), self.model.save)
+        if self.bar is not None:
+            self.bar.note(
+                f"selection check at {score['steps']} steps: {score['stood']}/{score['episodes']} training starts "
+                f"stood (best {best['stood']} at {best['steps']})"
+            )
 
 
 def _selection_key(check: dict[str, Any]) -> tuple[int, float]:
@@ -527,7 +536,7 @@ class SB3Agent(Agent):
         selection = None
         if p.select_every:
             check = TrainingStartCheck(spec, p.select_episodes, train_bank_size)
-            selection = SelectionCallback(out, p.select_every, check, self.policy_class)
+            selection = SelectionCallback(out, p.select_every, check, self.policy_class, bar)
             callbacks.insert(1, selection)  # before the checkpoint, which then records the check
         try:
             model.learn(
