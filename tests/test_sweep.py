@@ -700,7 +700,17 @@ def test_running_runs_report_their_logged_steps(tmp_path, capsys):
     assert m.steps_done(m.records[pending.key]) is None
     m.save()
     cmd_status(tmp_path)
-    assert "running  GetUp-Bez2-v2/crossq-cpu/seed-1  attempt 0, at 300 steps of 1,000 (30%)" in capsys.readouterr().out
+    assert "running  GetUp-Bez2-v2/crossq-cpu/seed-1  attempt 0, at 300 steps of 1,000 (30%)\n" in capsys.readouterr().out
+    # the last selection check, as the run notes it (one of an earlier attempt counts: the checkpoint keeps it)
+    assert m.last_check(rec) is None
+    from getup_bench.agents.base import CheckLine
+
+    bar.note(str(CheckLine(200, 14, 20, 16, 100)))
+    with log.open("a") as f:
+        f.write(capsys.readouterr().err + "\n=== 2026-12-24 12:00:00 getup-bench run ...\n")
+    assert m.last_check(rec) == CheckLine(200, 14, 20, 16, 100)
+    cmd_status(tmp_path)
+    assert "attempt 0; last check 14/20 at 200 (best 16 at 100)" in capsys.readouterr().out
 
 
 def test_eta_follows_the_training_steps_left(tmp_path):

@@ -557,6 +557,35 @@ def last_progress(text: str) -> tuple[int, int] | None:
     return (int(found[-1][0]), int(found[-1][1])) if found else None
 
 
+@dataclasses.dataclass(frozen=True)
+class CheckLine:
+    """A model-selection check as a run's log states it: ``stood`` of ``episodes`` training starts
+    at ``steps``, and the best check so far."""
+
+    steps: int
+    stood: int
+    episodes: int
+    best_stood: int
+    best_steps: int
+
+    def __str__(self) -> str:
+        return (
+            f"selection check at {self.steps} steps: {self.stood}/{self.episodes} training starts stood "
+            f"(best {self.best_stood} at {self.best_steps})"
+        )
+
+
+_CHECK_LINE = re.compile(
+    r"selection check at (\d+) steps: (\d+)/(\d+) training starts stood \(best (\d+) at (\d+)\)"
+)
+
+
+def last_check(text: str) -> CheckLine | None:
+    """The last :class:`CheckLine` logged in ``text``."""
+    found = _CHECK_LINE.findall(text)
+    return CheckLine(*map(int, found[-1])) if found else None
+
+
 class ProgressBar:
     """Progress over environment steps with steps/s and the success rate of the last 100 episodes:
     a tqdm bar on a terminal, else (a log file) one plain line every ``log_every_s`` seconds

@@ -41,6 +41,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 from getup_bench.agents.base import (
     Agent,
     AgentError,
+    CheckLine,
     LiftSchedule,
     Policy,
     ProgressBar,
@@ -466,10 +467,7 @@ class SelectionCallback(BaseCallback):
         if best is score:
             save_atomically(self.selected_file(), self.model.save)
         if self.bar is not None:
-            self.bar.note(
-                f"selection check at {score['steps']} steps: {score['stood']}/{score['episodes']} training starts "
-                f"stood (best {best['stood']} at {best['steps']})"
-            )
+            self.bar.note(str(CheckLine(score["steps"], score["stood"], score["episodes"], best["stood"], best["steps"])))
 
 
 def _selection_key(check: dict[str, Any]) -> tuple[int, float]:

@@ -216,6 +216,8 @@ def cmd_status(folder: Path) -> int:
     for r in running:
         steps, budget = m.steps_done(r), r.run.steps
         at = "" if steps is None else f", at {steps:,} steps" + (f" of {budget:,} ({steps / budget:.0%})" if budget else "")
+        if check := m.last_check(r):
+            at += f"; last check {check.stood}/{check.episodes} at {check.steps:,} (best {check.best_stood} at {check.best_steps:,})"
         print(f"  running  {r.key.label}  attempt {r.attempts}{at}")
     for r in m.select(state="failed"):
         last = (r.error or "").strip().splitlines()

@@ -216,21 +216,35 @@ class Manifest:
             wall = None
         return float(wall) if isinstance(wall, int | float) else rec.duration_s
 
-    def steps_done(self, rec: RunRecord) -> int | None:
-        """The training steps a running run has logged so far (None: not running, or no line yet)."""
+    def _log_tail(self, rec: RunRecord) -> str | None:
+        """The last lines of a running run's log (None: not running, or no log)."""
         if rec.state != "running" or rec.log is None:
             return None
         try:
             with (self.out_dir / rec.log).open("rb") as f:
                 f.seek(max(0, f.seek(0, 2) - LOG_TAIL_BYTES))
-                tail = f.read().decode(errors="replace")
+                return f.read().decode(errors="replace")
         except OSError:
+            return None
+
+    def steps_done(self, rec: RunRecord) -> int | None:
+        """The training steps a running run has logged so far (None: not running, or no line yet)."""
+        if (tail := self._log_tail(rec)) is None:
             return None
         from getup_bench.agents.base import last_progress
 
         # a log holds every attempt; the last attempt's header comes after the earlier ones' lines
         progress = last_progress(tail.rsplit(ATTEMPT_HEADER, 1)[-1])
         return progress[0] if progress else None
+
+    def last_check(self, rec: RunRecord):
+        """A running run's last model-selection check in its log (:class:`~getup_bench.agents.base.CheckLine`;
+        an earlier attempt's counts too: a resumed run keeps its checks), or None."""
+        if (tail := self._log_tail(rec)) is None:
+            return None
+        from getup_bench.agents.base import last_check
+
+        return last_check(tail)
 
 
 def _budget(run: Run) -> int | None:
