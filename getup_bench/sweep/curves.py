@@ -80,8 +80,8 @@ def selection_checks(root: Path, groups: set[tuple[str, str]] | None = None) -> 
 
 def plot_selection_checks(curves: list[SeedChecks], title: str) -> bytes:
     """PNG: one panel per task family; a thin line per seed, a thick one for each task's (and
-    group's) mean over its seeds (each read between its checks linearly), a ring at each seed's selected model and a
-    dotted line where the lift ends."""
+    group's) mean over its seeds (each read linearly between its checks), a ring at each seed's
+    selected model and a dotted line where the lift ends."""
     import io
 
     import matplotlib.pyplot as plt

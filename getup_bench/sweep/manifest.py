@@ -9,10 +9,13 @@ from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from getup_bench._io import atomic_write_json, holding
 from getup_bench.sweep.spec import Run, RunKey, SweepConfig
+
+if TYPE_CHECKING:
+    from getup_bench.agents.base import CheckLine
 
 MANIFEST = "sweep.json"
 FORMAT = "getup-bench-sweep/1"
@@ -237,9 +240,9 @@ class Manifest:
         progress = last_progress(tail.rsplit(ATTEMPT_HEADER, 1)[-1])
         return progress[0] if progress else None
 
-    def last_check(self, rec: RunRecord):
-        """A running run's last model-selection check in its log (:class:`~getup_bench.agents.base.CheckLine`;
-        an earlier attempt's counts too: a resumed run keeps its checks), or None."""
+    def last_check(self, rec: RunRecord) -> CheckLine | None:
+        """A running run's last model-selection check in its log (an earlier attempt's counts too: a
+        resumed run keeps its checks), or None."""
         if (tail := self._log_tail(rec)) is None:
             return None
         from getup_bench.agents.base import last_check
