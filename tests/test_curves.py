@@ -35,7 +35,7 @@ def test_checks_are_read_per_training_robot_and_filtered_by_group(tmp_path):
         ("GetUp-Bez1-v2", "crossq-cpu-rise", 1), ("GetUp-Bez1-v2", "crossq-other", 1),
         ("GetUp-LOO-Wolfgang-v2", "crossq-cpu-rise+x", 1), ("GetUp-LOO-Wolfgang-v2", "crossq-cpu-rise+x", 2),
     ]  # fmt: skip
-    wanted = {("GetUp-LOO-Wolfgang-v2", "crossq-cpu-rise+x"), ("GetUp-Bez1-v2", "crossq-cpu-rise")}
+    wanted = {("GetUp-LOO-Wolfgang-v2", "crossq", "cpu-rise+x"), ("GetUp-Bez1-v2", "crossq", "cpu-rise")}
     chosen = {(c.task, c.seed): c for c in selection_checks(tmp_path, wanted)}
     assert len(chosen) == 3
     loo1 = chosen[("GetUp-LOO-Wolfgang-v2", 1)]

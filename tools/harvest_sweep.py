@@ -120,17 +120,12 @@ def submit_all(subs: list[Submission], leaderboards: Path, name: str, verify: bo
 
 def draw_training(sweep: Path, dest: Path, figure: Path) -> None:
     """The selection checks of the sweep's seeds copied to ``dest`` (its earlier sweep files' too)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from getup_bench._io import atomic_write_bytes
-    from getup_bench.sweep.curves import plot_selection_checks, selection_checks
+    from getup_bench.sweep.curves import write_selection_checks
 
     m = Manifest.load(sweep)
-    curves = selection_checks(dest, {(k.task, f"{k.agent}-{k.preset}") for k in m.records})
-    if curves:
-        atomic_write_bytes(figure, plot_selection_checks(curves, f"{m.name}: selection checks of the finished seeds"))
-        print(f"wrote {figure} ({len(curves)} seeds)")
+    title = f"{m.name}: selection checks of the finished seeds"
+    if drawn := write_selection_checks(dest, {k.group for k in m.records}, figure, title):
+        print(f"wrote {figure} ({drawn} seeds)")
 
 
 def main(argv: list[str] | None = None) -> int:

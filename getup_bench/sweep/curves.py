@@ -43,15 +43,16 @@ def _lift_end(group_dir: Path) -> int | None:
     return hp.get("lift_end") if hp.get("lift_share") else None
 
 
-def selection_checks(root: Path, groups: set[tuple[str, str]] | None = None) -> list[SeedChecks]:
-    """Every ``<task>/<group>/seed-<k>/train.json`` under ``root`` that lists selection checks
-    (a run folder of `getup-bench run`, a sweep folder or a copy of its finished seeds); only the
-    ``(task, group)`` pairs of ``groups`` where given."""
+def selection_checks(root: Path, groups: set[tuple[str, str, str]] | None = None) -> list[SeedChecks]:
+    """Every ``<task>/<agent>-<preset>/seed-<k>/train.json`` under ``root`` that lists selection
+    checks (a run folder of `getup-bench run`, a sweep folder or a copy of its finished seeds); only
+    the ``(task, agent, preset)`` groups of ``groups`` (:attr:`RunKey.group`) where given."""
+    folders = None if groups is None else {(task, f"{agent}-{preset}") for task, agent, preset in groups}
     out = []
     for path in sorted(root.glob("*/*/seed-*/train.json")):
         seed_dir, group_dir = path.parent, path.parent.parent
         task = group_dir.parent.name
-        if groups is not None and (task, group_dir.name) not in groups:
+        if folders is not None and (task, group_dir.name) not in folders:
             continue
         try:
             selection = json.loads(path.read_text()).get("selection") or {}
@@ -127,3 +128,17 @@ def plot_selection_checks(curves: list[SeedChecks], title: str) -> bytes:
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
     return buf.getvalue()
+
+
+def write_selection_checks(root: Path, groups: set[tuple[str, str, str]], png: Path, title: str) -> int:
+    """Draw :func:`plot_selection_checks` of ``groups``' seeds under ``root`` into ``png`` (written
+    atomically); the number of seeds drawn, 0 (and nothing written) when none has checks."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from getup_bench._io import atomic_write_bytes
+
+    curves = selection_checks(root, groups)
+    if curves:
+        atomic_write_bytes(png, plot_selection_checks(curves, title))
+    return len(curves)

@@ -165,18 +165,13 @@ def _plots(
 def _training_plot(out_dir: Path, groups: set[tuple[str, str, str]]) -> list[str]:
     """The finished seeds' selection checks over training (:mod:`getup_bench.sweep.curves`)."""
     try:
-        import matplotlib
+        from getup_bench.sweep.curves import write_selection_checks
 
-        matplotlib.use("Agg")
-        from getup_bench.sweep.curves import plot_selection_checks, selection_checks
+        path = out_dir / "plots" / "selection_checks.png"
+        drawn = write_selection_checks(out_dir, groups, path, "Training: the selection checks of each finished seed")
     except ImportError as exc:
         return [f"_Training plot skipped: {exc}._"]
-    curves = selection_checks(out_dir, {(task, f"{agent}-{preset}") for task, agent, preset in groups})
-    if not curves:
-        return []
-    path = out_dir / "plots" / "selection_checks.png"
-    atomic_write_bytes(path, plot_selection_checks(curves, "Training: the selection checks of each finished seed"))
-    return [f"![training: selection checks]({path.relative_to(out_dir)})"]
+    return [f"![training: selection checks]({path.relative_to(out_dir)})"] if drawn else []
 
 
 def write_report(m: Manifest, keys: set[RunKey] | None = None) -> Path:
