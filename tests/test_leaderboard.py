@@ -805,7 +805,8 @@ def test_study_scaling_takes_k1_from_the_specialist_until_it_has_its_own_entry(b
     from getup_bench.leaderboard import cross_eval, study
 
     _submit_rates(board, tmp_path, "GetUp-LOO-Wolfgang-v2", (0.6, 0.7, 0.8))
-    rows = {"op3_rot": cross_eval.Row("op3_rot", "0123456789abcdef", {"op3_rot": [1.0, 0.99], "wolfgang": [0.3, 0.5]})}
+    rates = {"bez1": [0.2, 0.4], "op3_rot": [1.0, 0.99], "wolfgang": [0.3, 0.5], "nugus": [0.0, 0.2]}
+    rows = {"op3_rot": cross_eval.Row("op3_rot", "0123456789abcdef", rates)}
     view = study.StudyView.from_entries(store.all_entries(board), "v2")
     view.cross = rows
     points = render.scale_points(view.measured, "wolfgang", rows)
@@ -816,6 +817,8 @@ def test_study_scaling_takes_k1_from_the_specialist_until_it_has_its_own_entry(b
     table = study.scaling_table(view)
     assert table.rows[0][:5] == ["1", "`GetUp-OP3Rot` specialists", "2", "30 / 50", f"**40.0** [{lo:.1f}, {hi:.1f}]"]
     assert table.rows[1][1:5] == ["—"] * 4 and table.rows[5][1] == "`GetUp-LOO-Wolfgang`"
+    # each seed's mean over its training robots and over the other zero-shot robots, seed by seed
+    assert table.rows[0][5:7] == ["100 / 99", "10 / 30"] and table.rows[5][5:7] == ["60 / 70 / 80", "—"]
     assert "specialist's entry `01234567` on Wolfgang stand in" in table.after[0]
     assert f"Trend, measured: {render.trend_text(expected)} (k = 1, 6; 5 seeds)." in table.after
     goal = study.goals(view).before[0].splitlines()[-1]
@@ -832,7 +835,8 @@ def test_study_scaling_takes_k1_from_the_specialist_until_it_has_its_own_entry(b
     view.cross = rows
     own = render.scale_points(view.measured, "wolfgang", rows)[1]
     assert own.source == "GetUp-Scale-Wolfgang-k1" and own.rates == (0.1, 0.2) and own.entry is not None
-    assert not any("stand in" in line for line in study.scaling_table(view).after)
+    table = study.scaling_table(view)
+    assert not any("stand in" in line for line in table.after) and table.rows[0][5:7] == ["10 / 20", "10 / 20"]
 
     # every k measured: the goal's verdict follows the slope's CI
     for k, rates in ((2, (0.7, 0.75)), (3, (0.75, 0.8)), (4, (0.8, 0.85)), (5, (0.85, 0.9))):

@@ -27,6 +27,7 @@ from getup_bench.leaderboard.naming import (
 )
 from getup_bench.leaderboard.render import (
     MEASURED_VERSION,
+    ScalePoint,
     pick,
     scale_entry,
     scale_points,
@@ -253,6 +254,26 @@ def loo_table(view: StudyView) -> Section:
     return Section(f"Leave-one-out zero-shot (`GetUp-LOO-<Robot>-{view.version}`, k = 6)", [], head, rows, after)
 
 
+def _seed_means(rates: dict[str, list[float]], robots: list[str]) -> str:
+    """``97 / 100``: each seed's mean rate over ``robots`` in percent (— without such robots)."""
+    columns = [rates[r] for r in robots if rates.get(r)]
+    return _per_seed([sum(seed) / len(seed) for seed in zip(*columns, strict=True)]) if columns else "—"
+
+
+def _scale_point_robots(view: StudyView, point: ScalePoint, key: str) -> tuple[dict[str, list[float]], list[str], list[str]]:
+    """A scaling point's per-seed rates on every robot it was evaluated on, its training robots and
+    its zero-shot robots other than the target."""
+    if point.entry is not None:
+        task = point.entry["task"]
+        rates = {r: seed_rates(point.entry, r) for r in task["eval_robots"]}
+        train, zero_shot = list(task["train_robots"]), list(task["zero_shot_robots"])
+    else:
+        robot = scale_specialist(SCALING_TARGET, key)
+        rates = view.cross[robot].rates
+        train, zero_shot = [robot], [r for r in rates if r != robot]
+    return rates, train, [r for r in zero_shot if r != SCALING_TARGET]
+
+
 def scaling_table(view: StudyView) -> Section:
     points = scale_points(view.measured, SCALING_TARGET, view.cross)
     rows, stand_in = [], None
@@ -260,16 +281,18 @@ def scaling_table(view: StudyView) -> Section:
         ref = Cell(scale_entry(view.paper, SCALING_TARGET, key), SCALING_TARGET)
         point = points.get(k)
         if point is None:
-            rows.append([str(k), "—", "—", "—", "—", _paper_text(ref)])
+            rows.append([str(k), "—", "—", "—", "—", "—", "—", _paper_text(ref)])
             continue
         mean, lo, hi = point.stat(SCALING_TARGET)
         source = f"`{point.source}`"
         if point.entry is None:
             source, stand_in = f"{source} specialists", point
+        rates, train, others = _scale_point_robots(view, point, key)
         rows.append([str(k), source, str(len(point.rates)), _per_seed(point.rates),
-                     _mean_ci(mean, (lo, hi) if len(point.rates) > 1 else None, bold=True), _paper_text(ref)])  # fmt: skip
+                     _mean_ci(mean, (lo, hi) if len(point.rates) > 1 else None, bold=True),
+                     _seed_means(rates, train), _seed_means(rates, others), _paper_text(ref)])  # fmt: skip
     head = ["k", "task", "seeds", f"zero-shot on {token(SCALING_TARGET)} per seed %", "mean % [95 % CI]",
-            "paper % [95 % CI] (seeds)"]  # fmt: skip
+            "training robots, per seed %", "other zero-shot robots, per seed %", "paper % [95 % CI] (seeds)"]  # fmt: skip
     after = []
     if stand_in is not None:
         key = SCALING_KEYS[stand_in.k - 1]
@@ -280,6 +303,9 @@ def scaling_table(view: StudyView) -> Section:
             f"`{view.cross[robot].entry_id[:8]}` on {token(SCALING_TARGET)} stand in (the cross-evaluation above); "
             f"the paper's k = {stand_in.k} is {token(robot)} alone too."
         )
+    if points:
+        after.append("Training robots and other zero-shot robots: each seed's mean success over those robots, "
+                     "the same seeds in the same order.")  # fmt: skip
     for label, chosen, cross in (("measured", view.measured, view.cross), ("paper", view.paper, None)):
         t = scaling_trend(chosen, SCALING_TARGET, cross)
         after.append(f"Trend, {label}: " + (trend_text(t) + f" (k = {', '.join(map(str, t.ks))}; {t.n_seeds} seeds)"
