@@ -260,7 +260,7 @@ def _seed_means(rates: dict[str, list[float]], robots: list[str]) -> str:
     return _per_seed([sum(seed) / len(seed) for seed in zip(*columns, strict=True)]) if columns else "—"
 
 
-def _scale_point_robots(view: StudyView, point: ScalePoint, key: str) -> tuple[dict[str, list[float]], list[str], list[str]]:
+def _scale_point_robots(view: StudyView, point: ScalePoint) -> tuple[dict[str, list[float]], list[str], list[str]]:
     """A scaling point's per-seed rates on every robot it was evaluated on, its training robots and
     its zero-shot robots other than the target."""
     if point.entry is not None:
@@ -268,7 +268,7 @@ def _scale_point_robots(view: StudyView, point: ScalePoint, key: str) -> tuple[d
         rates = {r: seed_rates(point.entry, r) for r in task["eval_robots"]}
         train, zero_shot = list(task["train_robots"]), list(task["zero_shot_robots"])
     else:
-        robot = scale_specialist(SCALING_TARGET, key)
+        robot = scale_specialist(SCALING_TARGET, SCALING_KEYS[point.k - 1])
         rates = view.cross[robot].rates
         train, zero_shot = [robot], [r for r in rates if r != robot]
     return rates, train, [r for r in zero_shot if r != SCALING_TARGET]
@@ -287,7 +287,7 @@ def scaling_table(view: StudyView) -> Section:
         source = f"`{point.source}`"
         if point.entry is None:
             source, stand_in = f"{source} specialists", point
-        rates, train, others = _scale_point_robots(view, point, key)
+        rates, train, others = _scale_point_robots(view, point)
         rows.append([str(k), source, str(len(point.rates)), _per_seed(point.rates),
                      _mean_ci(mean, (lo, hi) if len(point.rates) > 1 else None, bold=True),
                      _seed_means(rates, train), _seed_means(rates, others), _paper_text(ref)])  # fmt: skip
