@@ -846,6 +846,24 @@ def test_study_scaling_takes_k1_from_the_specialist_until_it_has_its_own_entry(b
     assert goal == "- A positive scaling trend on Wolfgang, tested: met: the CI excludes zero."
 
 
+def test_study_scaling_seed_means_follow_each_seeds_own_robots():
+    """A provisional entry may hold a seed that evaluated only some robots: its means cover the
+    robots it has, a seed without the target is left out as it is from the zero-shot column."""
+    from getup_bench.leaderboard import study
+
+    def seed(**rates):
+        return {"per_robot": {r: {"success_rate": v} for r, v in rates.items()}}
+
+    task = {"train_robots": ["bez2", "sigmaban"], "zero_shot_robots": ["bez1", "nugus", "wolfgang"]}
+    entry = {"task": task, "seeds": [seed(bez2=1.0, sigmaban=0.9, bez1=0.2, nugus=0.4, wolfgang=0.5),
+                                     seed(bez1=0.3), seed(bez2=0.8, wolfgang=0.1)]}  # fmt: skip
+    point = render.ScalePoint(2, "GetUp-Scale-Wolfgang-k2", (0.5, 0.1), entry)
+    seeds, train, others = study._scale_point_robots(study.StudyView("v2", {}, {}, {}, None), point)
+    assert (train, others) == (["bez2", "sigmaban"], ["bez1", "nugus"])
+    assert study._seed_means(seeds, train) == "95 / 80" and study._seed_means(seeds, others) == "30 / —"
+    assert study._seed_means(seeds, ["bez3"]) == "—"
+
+
 def test_study_block_is_written_in_place_and_refused_without_markers(board, tmp_path, capsys):
     from getup_bench.leaderboard import cross_eval, study
 

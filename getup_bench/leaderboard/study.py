@@ -254,24 +254,27 @@ def loo_table(view: StudyView) -> Section:
     return Section(f"Leave-one-out zero-shot (`GetUp-LOO-<Robot>-{view.version}`, k = 6)", [], head, rows, after)
 
 
-def _seed_means(rates: dict[str, list[float]], robots: list[str]) -> str:
-    """``97 / 100``: each seed's mean rate over ``robots`` in percent (— without such robots)."""
-    columns = [rates[r] for r in robots if rates.get(r)]
-    return _per_seed([sum(seed) / len(seed) for seed in zip(*columns, strict=True)]) if columns else "—"
+def _seed_means(seeds: list[dict[str, float]], robots: list[str]) -> str:
+    """``97 / 100``: each seed's mean rate over those of ``robots`` it has, in percent (— for a seed
+    with none of them, and for the cell when no seed has any)."""
+    means = [[seed[r] for r in robots if r in seed] for seed in seeds]
+    return " / ".join(_per_seed([sum(m) / len(m)]) if m else "—" for m in means) if any(means) else "—"
 
 
-def _scale_point_robots(view: StudyView, point: ScalePoint) -> tuple[dict[str, list[float]], list[str], list[str]]:
-    """A scaling point's per-seed rates on every robot it was evaluated on, its training robots and
-    its zero-shot robots other than the target."""
+def _scale_point_robots(view: StudyView, point: ScalePoint) -> tuple[list[dict[str, float]], list[str], list[str]]:
+    """A scaling point's seeds, each as its rates by robot (the seeds of ``point.rates``, in their
+    order), its training robots and its zero-shot robots other than the target."""
     if point.entry is not None:
         task = point.entry["task"]
-        rates = {r: seed_rates(point.entry, r) for r in task["eval_robots"]}
+        seeds = [{r: float(v["success_rate"]) for r, v in s["per_robot"].items()}
+                 for s in point.entry["seeds"] if SCALING_TARGET in s["per_robot"]]  # fmt: skip
         train, zero_shot = list(task["train_robots"]), list(task["zero_shot_robots"])
     else:
         robot = scale_specialist(SCALING_TARGET, SCALING_KEYS[point.k - 1])
-        rates = view.cross[robot].rates
+        rates = view.cross[robot].rates  # one list per robot, over the same seeds
+        seeds = [dict(zip(rates, column, strict=True)) for column in zip(*rates.values(), strict=True)]
         train, zero_shot = [robot], [r for r in rates if r != robot]
-    return rates, train, [r for r in zero_shot if r != SCALING_TARGET]
+    return seeds, train, [r for r in zero_shot if r != SCALING_TARGET]
 
 
 def scaling_table(view: StudyView) -> Section:
@@ -287,10 +290,10 @@ def scaling_table(view: StudyView) -> Section:
         source = f"`{point.source}`"
         if point.entry is None:
             source, stand_in = f"{source} specialists", point
-        rates, train, others = _scale_point_robots(view, point)
+        seeds, train, others = _scale_point_robots(view, point)
         rows.append([str(k), source, str(len(point.rates)), _per_seed(point.rates),
                      _mean_ci(mean, (lo, hi) if len(point.rates) > 1 else None, bold=True),
-                     _seed_means(rates, train), _seed_means(rates, others), _paper_text(ref)])  # fmt: skip
+                     _seed_means(seeds, train), _seed_means(seeds, others), _paper_text(ref)])  # fmt: skip
     head = ["k", "task", "seeds", f"zero-shot on {token(SCALING_TARGET)} per seed %", "mean % [95 % CI]",
             "training robots, per seed %", "other zero-shot robots, per seed %", "paper % [95 % CI] (seeds)"]  # fmt: skip
     after = []
