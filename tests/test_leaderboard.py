@@ -857,7 +857,7 @@ def test_study_scaling_seed_means_follow_each_seeds_own_robots():
     task = {"train_robots": ["bez2", "sigmaban"], "zero_shot_robots": ["bez1", "nugus", "wolfgang"]}
     entry = {"task": task, "seeds": [seed(bez2=1.0, sigmaban=0.9, bez1=0.2, nugus=0.4, wolfgang=0.5),
                                      seed(bez1=0.3), seed(bez2=0.8, wolfgang=0.1)]}  # fmt: skip
-    point = render.ScalePoint(2, "GetUp-Scale-Wolfgang-k2", (0.5, 0.1), entry)
+    point = render.ScalePoint(2, "GetUp-Scale-Wolfgang-k2", (0.5, 0.1), entry, ("bez2", "sigmaban"))
     seeds, train, others = study._scale_point_robots(study.StudyView("v2", {}, {}, {}, None), point)
     assert (train, others) == (["bez2", "sigmaban"], ["bez1", "nugus"])
     assert study._seed_means(seeds, train) == "95 / 80" and study._seed_means(seeds, others) == "30 / —"

@@ -130,6 +130,7 @@ class ScalePoint:
     source: str  # the task id, without version, whose policies the rates are of
     rates: tuple[float, ...]
     entry: dict[str, Any] | None  # None: measured by the specialists' cross-evaluation
+    train_robots: tuple[str, ...]  # the robots the source's policies were trained on
 
     def stat(self, target: str) -> tuple[float, float, float]:
         """Mean and 95 % CI in percent: the entry's summary, else the same summary of the rates."""
@@ -152,12 +153,13 @@ def scale_points(
         entry = scale_entry(chosen, target, key)
         rates = seed_rates(entry, target) if entry is not None else []
         if rates:
-            points[k] = ScalePoint(k, base_id(entry["task"]["id"]), tuple(rates), entry)
+            task = entry["task"]
+            points[k] = ScalePoint(k, base_id(task["id"]), tuple(rates), entry, tuple(task["train_robots"]))
             continue
         robot = scale_specialist(target, key)
         row = (cross or {}).get(robot) if robot else None
         if row is not None and row.rates.get(target):
-            points[k] = ScalePoint(k, specialist_task(robot), tuple(row.rates[target]), None)
+            points[k] = ScalePoint(k, specialist_task(robot), tuple(row.rates[target]), None, (robot,))
     return points
 
 

@@ -20,7 +20,6 @@ from getup_bench.leaderboard.naming import (
     SCALING_KEYS,
     base_id,
     loo_task,
-    scale_specialist,
     scale_task,
     specialist_task,
     token,
@@ -268,13 +267,13 @@ def _scale_point_robots(view: StudyView, point: ScalePoint) -> tuple[list[dict[s
         task = point.entry["task"]
         seeds = [{r: float(v["success_rate"]) for r, v in s["per_robot"].items()}
                  for s in point.entry["seeds"] if SCALING_TARGET in s["per_robot"]]  # fmt: skip
-        train, zero_shot = list(task["train_robots"]), list(task["zero_shot_robots"])
+        zero_shot = list(task["zero_shot_robots"])
     else:
-        robot = scale_specialist(SCALING_TARGET, SCALING_KEYS[point.k - 1])
+        (robot,) = point.train_robots
         rates = view.cross[robot].rates  # one list per robot, over the same seeds
         seeds = [dict(zip(rates, column, strict=True)) for column in zip(*rates.values(), strict=True)]
-        train, zero_shot = [robot], [r for r in rates if r != robot]
-    return seeds, train, [r for r in zero_shot if r != SCALING_TARGET]
+        zero_shot = [r for r in rates if r != robot]
+    return seeds, list(point.train_robots), [r for r in zero_shot if r != SCALING_TARGET]
 
 
 def scaling_table(view: StudyView) -> Section:
@@ -298,10 +297,9 @@ def scaling_table(view: StudyView) -> Section:
             "training robots, per seed %", "other zero-shot robots, per seed %", "paper % [95 % CI] (seeds)"]  # fmt: skip
     after = []
     if stand_in is not None:
-        key = SCALING_KEYS[stand_in.k - 1]
-        robot = scale_specialist(SCALING_TARGET, key)
+        (robot,) = stand_in.train_robots
         after.append(
-            f"k = {stand_in.k}: no `{scale_task(SCALING_TARGET, key)}` entry. It trains as the {token(robot)} "
+            f"k = {stand_in.k}: no `{scale_task(SCALING_TARGET, SCALING_KEYS[stand_in.k - 1])}` entry. It trains as the {token(robot)} "
             f"specialist does (the same robot, reward and starts), so the seed policies of that specialist's entry "
             f"`{view.cross[robot].entry_id[:8]}` on {token(SCALING_TARGET)} stand in (the cross-evaluation above); "
             f"the paper's k = {stand_in.k} is {token(robot)} alone too."
