@@ -663,6 +663,13 @@ def test_selection_does_not_change_what_is_trained(tiny_presets, tmp_path, monke
     assert sorted(f.name for f in (tmp_path / "select").glob("selected-*")) == [
         f"selected-{best['steps']}.zip", f"selected-{best['steps']}.zip.sha256"
     ]
+    # every check's policy is kept as ONNX, and the selected one is the exported policy
+    checks = tmp_path / "select" / "checks"
+    assert sorted(int(f.name.removeprefix("policy-").removesuffix(".onnx")) for f in checks.iterdir()) == [
+        60, 120, 180, 200
+    ]
+    at_best = OnnxPolicy.load(checks / f"policy-{best['steps']}.onnx")
+    np.testing.assert_allclose(at_best(OBS), chosen(OBS), atol=1e-5, rtol=0)
 
 
 def test_selection_keeps_the_model_that_stood_most_and_goes_on_after_a_resume(tiny_presets, tmp_path, monkeypatch):

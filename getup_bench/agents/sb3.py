@@ -404,10 +404,13 @@ class SelectionCallback(BaseCallback):
     from at least as many starts as the best so far (ties: the higher mean return) is saved as
     ``selected-<steps>.zip``; later checks win ties. The history is an attribute of the model, so
     it goes with each checkpoint. Earlier selected models are removed when training ends or
-    resumes (not before: a resumed run goes back to its checkpoint's choice, which it needs)."""
+    resumes (not before: a resumed run goes back to its checkpoint's choice, which it needs).
+    Every check's deterministic policy is also exported to ``checks/policy-<steps>.onnx``, so
+    success on robots the selection never sees can be measured along training afterwards."""
 
     STATE = "getup_selection_state"
     PATTERN = "selected-*.zip"
+    CHECKS_DIR = "checks"
 
     def __init__(
         self, out_dir: Path, every: int, check, policy_class: type[SB3Policy], bar: ProgressBar | None = None
@@ -460,7 +463,9 @@ class SelectionCallback(BaseCallback):
         # the check must not move training's random streams: a run with selection trains the same
         # model as one without
         with torch.random.fork_rng(devices=[]):
-            score = {"steps": int(self.num_timesteps), **self.check(self.policy_class(self.model))}
+            policy = self.policy_class(self.model)
+            score = {"steps": int(self.num_timesteps), **self.check(policy)}
+            policy.export_onnx(self.out_dir / self.CHECKS_DIR / f"policy-{score['steps']}.onnx")
         self.state["checks"].append(score)
         self.logger.record("eval/training_starts_stood", score["stood"] / score["episodes"])
         best = self.best()
