@@ -1,0 +1,87 @@
+"""tools/transfer_over_training.py: every kept model of a seed on its zero-shot robots, one-line errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from getup_bench.agents import get_agent
+from getup_bench.agents.baselines import OnnxPolicy, ZeroPolicy
+from getup_bench.tasks import get_spec
+
+TASK = "GetUp-LOO-Sigmaban-v2"  # zero-shot robot: sigmaban
+
+
+@pytest.fixture(scope="module")
+def tool(load_script):
+    return load_script("tools/transfer_over_training.py")
+
+
+def _seed_dir(path, train: dict):
+    path.mkdir(parents=True)
+    (path / "train.json").write_text(json.dumps(train))
+    return path
+
+
+def test_each_check_is_evaluated_on_the_zero_shot_robots(tool, tmp_path, capsys):
+    seed = _seed_dir(tmp_path / "seed-1", {"env_steps": 120, "selection": {"selected_steps": 120}})
+    for steps in (120, 60):
+        ZeroPolicy().export_onnx(seed / "checks" / f"policy-{steps}.onnx")
+    (seed / "checks" / "notes.onnx").write_bytes(b"not a check")  # not policy-<steps>.onnx: ignored
+    out = tmp_path / "transfer.json"
+    assert tool.main(["--task", TASK, "--out", str(out), f"s1={seed}"]) == 0
+    data = json.loads(out.read_text())
+    assert data["robots"] == data["zero_shot_robots"] == ["sigmaban"] and data["spec_hash"] == get_spec(TASK).hash
+    row = data["rows"]["s1"]
+    assert row["selected_steps"] == 120 and [m["steps"] for m in row["models"]] == [60, 120]
+    assert all(m["kind"] == "check" and list(m["per_robot"]) == ["sigmaban"] for m in row["models"])
+    assert all(m["per_robot"]["sigmaban"]["episodes"] == 100 for m in row["models"])
+    assert all(m["per_robot"]["sigmaban"]["successes"] == 0 for m in row["models"])  # the zero policy
+    table = capsys.readouterr().out
+    assert "| s1 | 60 | check | 0 |  |" in table and "| s1 | 120 | check | 0 | yes |" in table
+
+
+def test_a_folder_without_checks_gives_its_selected_policy_and_last_checkpoint(tool, tmp_path):
+    seed = tmp_path / "seed-1"
+    trained = get_agent("crossq").train(
+        get_spec("GetUp-Sigmaban-v2"), 96, 0, seed, preset="fast", progress=False, train_bank_size=32
+    )
+    (seed / "train.json").write_text(json.dumps({"env_steps": 96, "selection": {"selected_steps": 48}}))
+    ZeroPolicy().export_onnx(seed / "policy.onnx")
+    out, export = tmp_path / "transfer.json", tmp_path / "exported"
+    argv = ["--task", "GetUp-Sigmaban-v2", "--robots", "all", "--out", str(out), "--export", str(export), f"s1={seed}"]
+    assert tool.main(argv) == 0
+    data = json.loads(out.read_text())
+    assert data["robots"] == ["sigmaban"] and data["zero_shot_robots"] == []
+    models = data["rows"]["s1"]["models"]
+    assert [(m["steps"], m["kind"], m["file"]) for m in models] == [
+        (48, "selected", "policy.onnx"), (96, "final", "checkpoint.zip")
+    ]
+    obs = np.zeros((3, 27), dtype=np.float32)
+    np.testing.assert_allclose(OnnxPolicy.load(export / "s1-96.onnx")(obs), trained(obs), atol=1e-5, rtol=0)
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["s1=MISSING"], "MISSING: not a folder (give a run's seed-K folder)"),
+        (["MISSING"], "MISSING: give each seed folder as LABEL=SEED_DIR"),
+        (["--robots", "nao", "s1=EMPTY"], "--robots nao: not evaluation robots of GetUp-LOO-Sigmaban-v2"),
+        (["s1=EMPTY"], "EMPTY: no models to evaluate"),
+        (["--task", "GetUp-Sigmaban-v2", "s1=EMPTY"], "GetUp-Sigmaban-v2 has no zero-shot robots: name the robots"),
+        (["s1=BAD"], "not an ONNX model"),
+    ],
+)
+def test_bad_input_is_one_line_before_any_evaluation(tool, tmp_path, capsys, args, message):
+    _seed_dir(tmp_path / "EMPTY", {})
+    (_seed_dir(tmp_path / "BAD", {}) / "checks").mkdir()
+    (tmp_path / "BAD" / "checks" / "policy-60.onnx").write_bytes(b"garbage")
+    out = tmp_path / "transfer.json"
+    argv = [a.replace("MISSING", str(tmp_path / "MISSING")).replace("EMPTY", str(tmp_path / "EMPTY"))
+            .replace("BAD", str(tmp_path / "BAD")) for a in args]  # fmt: skip
+    assert tool.main(["--task", TASK, "--out", str(out), *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("transfer_over_training: ") and message in err and "\n" not in err
+    assert not out.exists()

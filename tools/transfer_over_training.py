@@ -1,0 +1,148 @@
+"""Zero-shot success along training: each kept model of a seed on the robots it was not trained on.
+
+Each LABEL=SEED_DIR is a finished or running seed folder of a training run (``…/seed-K``). Its
+models are every selection check's policy (``checks/policy-<steps>.onnx``); a folder from before
+those were kept gives its selected policy (``policy.onnx``, at ``train.json``'s selected step) and
+its last checkpoint (``checkpoint.zip``, of ``--agent``; where that is not the selected one). Each
+is evaluated as ONNX, as the leaderboard stores policies, deterministically on
+the evaluation banks of the task's zero-shot robots (``--robots`` names others, or ``all``). The selection
+never sees those robots, so the spread over a seed's models is how much its zero-shot rate
+depends on which model is kept. Prints a markdown table; ``--out`` keeps the counts as JSON,
+``--export DIR`` keeps each checkpoint's exported policy as ``DIR/<label>-<steps>.onnx``.
+
+    .venv/bin/python tools/transfer_over_training.py --task GetUp-Scale-Wolfgang-k4-v2 \\
+        --out k4.json s1=runs/study/GetUp-Scale-Wolfgang-k4-v2/crossq-cpu-rise+ae7d3e40/seed-1
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from getup_bench._io import atomic_write_json
+from getup_bench.agents.base import AgentError, get_agent
+from getup_bench.agents.baselines import OnnxPolicy
+from getup_bench.agents.sb3 import CHECKPOINT, SelectionCallback
+from getup_bench.eval.evaluate import evaluate_policy
+from getup_bench.tasks.registry import UnknownTaskError, get_spec
+
+CHECK_FILE = re.compile(r"policy-(\d+)\.onnx")
+
+
+class ToolError(Exception):
+    """Bad input, reported as one line."""
+
+
+@dataclass(frozen=True)
+class Model:
+    steps: int
+    kind: str  # "check", "selected" or "final"
+    path: Path
+
+
+def seed_models(seed_dir: Path) -> tuple[list[Model], int | None]:
+    """A seed folder's models in step order, and its selected step (None if ``train.json`` has none)."""
+    if not seed_dir.is_dir():
+        raise ToolError(f"{seed_dir}: not a folder (give a run's seed-K folder)")
+    try:
+        train = json.loads((seed_dir / "train.json").read_text())
+    except FileNotFoundError:
+        train = {}
+    except (OSError, ValueError) as exc:
+        raise ToolError(f"{seed_dir / 'train.json'}: unreadable ({exc})") from None
+    selected = (train.get("selection") or {}).get("selected_steps")
+    checks = [(CHECK_FILE.fullmatch(p.name), p) for p in (seed_dir / SelectionCallback.CHECKS_DIR).glob("*.onnx")]
+    models = [Model(int(m.group(1)), "check", p) for m, p in checks if m]
+    if not models:
+        if selected is not None and (seed_dir / "policy.onnx").is_file():
+            models.append(Model(int(selected), "selected", seed_dir / "policy.onnx"))
+        final = train.get("env_steps")
+        if (seed_dir / CHECKPOINT).is_file() and final is not None and final != selected:  # else the same model
+            models.append(Model(int(final), "final", seed_dir / CHECKPOINT))
+    if not models:
+        raise ToolError(
+            f"{seed_dir}: no models to evaluate (no {SelectionCallback.CHECKS_DIR}/policy-<steps>.onnx; "
+            f"policy.onnx and {CHECKPOINT} need a train.json with selected_steps and env_steps)"
+        )
+    return sorted(models, key=lambda m: m.steps), selected
+
+
+def rate(per_robot: dict[str, dict]) -> str:
+    return " / ".join(f"{100 * v['success_rate']:.0f}" for v in per_robot.values())
+
+
+def table(rows: dict[str, dict], robots: list[str]) -> list[str]:
+    head = ["seed", "steps", "model", f"{' / '.join(robots)} stood %", "selected"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for label, row in rows.items():
+        for point in row["models"]:
+            mark = "yes" if point["steps"] == row["selected_steps"] else ""
+            lines.append(f"| {label} | {point['steps']:,} | {point['kind']} | {rate(point['per_robot'])} | {mark} |")
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    with tempfile.TemporaryDirectory() as exported:
+        return _main(argv, exported)
+
+
+def _main(argv: list[str] | None, exported: str) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--task", required=True)
+    ap.add_argument("--agent", default="crossq", choices=("crossq", "sac", "tqc"), help=f"of {CHECKPOINT} files")
+    ap.add_argument("--robots", help="comma-separated evaluation robots, or all (default: the task's zero-shot robots)")
+    ap.add_argument("--out", help="write the counts here as JSON")
+    ap.add_argument("--export", metavar="DIR", help="also write each checkpoint's policy as DIR/<label>-<steps>.onnx")
+    ap.add_argument("seeds", nargs="+", metavar="LABEL=SEED_DIR")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    try:
+        spec = get_spec(args.task)
+        robots = list(spec.zero_shot_robots)
+        if args.robots:
+            robots = list(spec.eval_robots) if args.robots == "all" else args.robots.split(",")
+        if not robots:
+            raise ToolError(f"{args.task} has no zero-shot robots: name the robots to evaluate with --robots")
+        if unknown := sorted(set(robots) - set(spec.eval_robots)):
+            raise ToolError(f"--robots {','.join(unknown)}: not evaluation robots of {args.task} {list(spec.eval_robots)}")
+        labelled = [item.partition("=") for item in args.seeds]
+        if bad := [item for item, (_, eq, _) in zip(args.seeds, labelled, strict=True) if not eq]:
+            raise ToolError(f"{bad[0]}: give each seed folder as LABEL=SEED_DIR, e.g. s1=runs/…/seed-1")
+        policy_class = get_agent(args.agent).policy_class
+        found = {}  # every model is loaded before the first evaluation, so a bad one fails at once
+        for label, _, path in labelled:
+            models, selected = seed_models(Path(path))
+            loaded = []
+            for m in models:
+                onnx = m.path
+                if onnx.suffix != ".onnx":  # evaluated as exported, as every other model here is
+                    onnx = Path(args.export or exported) / f"{label}-{m.steps}.onnx"
+                    policy_class.load(m.path).export_onnx(onnx)
+                loaded.append((m, OnnxPolicy.load(onnx)))
+            found[label] = (path, loaded, selected)
+    except (AgentError, ToolError, UnknownTaskError) as exc:
+        print(f"transfer_over_training: {exc}", file=sys.stderr)
+        return 2
+    rows = {}
+    for label, (path, loaded, selected) in found.items():
+        points = []
+        for model, policy in loaded:
+            per_robot = evaluate_policy(policy, spec, robots=robots)
+            points.append({"steps": model.steps, "kind": model.kind, "file": model.path.name, "per_robot": per_robot})
+        rows[label] = {"seed_dir": path, "selected_steps": selected, "models": points}
+    print("\n".join(table(rows, robots)))
+    if args.out:
+        atomic_write_json(args.out, {"task": args.task, "spec_hash": spec.hash, "robots": robots,
+                                   "zero_shot_robots": list(spec.zero_shot_robots), "rows": rows})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
