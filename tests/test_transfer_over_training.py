@@ -43,6 +43,15 @@ def test_each_check_is_evaluated_on_the_zero_shot_robots(tool, tmp_path, capsys)
     assert "| s1 | 60 | check | 0 |  |" in table and "| s1 | 120 | check | 0 | yes |" in table
 
 
+def test_a_selected_model_from_before_the_kept_checks_is_added(tool, tmp_path):
+    seed = _seed_dir(tmp_path / "seed-1", {"env_steps": 120, "selection": {"selected_steps": 40}})
+    ZeroPolicy().export_onnx(seed / "checks" / "policy-120.onnx")  # resumed at 100 onto checks being kept
+    ZeroPolicy().export_onnx(seed / "policy.onnx")
+    (seed / "checkpoint.zip").write_bytes(b"the last check is this model")
+    models, selected = tool.seed_models(seed)
+    assert selected == 40 and [(m.steps, m.kind) for m in models] == [(40, "selected"), (120, "check")]
+
+
 def test_a_folder_without_checks_gives_its_selected_policy_and_last_checkpoint(tool, tmp_path):
     seed = tmp_path / "seed-1"
     trained = get_agent("crossq").train(

@@ -1,14 +1,15 @@
 """Zero-shot success along training: each kept model of a seed on the robots it was not trained on.
 
 Each LABEL=SEED_DIR is a finished or running seed folder of a training run (``…/seed-K``). Its
-models are every selection check's policy (``checks/policy-<steps>.onnx``); a folder from before
-those were kept gives its selected policy (``policy.onnx``, at ``train.json``'s selected step) and
-its last checkpoint (``checkpoint.zip``, of ``--agent``; where that is not the selected one). Each
-is evaluated as ONNX, as the leaderboard stores policies, deterministically on
-the evaluation banks of the task's zero-shot robots (``--robots`` names others, or ``all``). The selection
-never sees those robots, so the spread over a seed's models is how much its zero-shot rate
-depends on which model is kept. Prints a markdown table; ``--out`` keeps the counts as JSON,
-``--export DIR`` keeps each checkpoint's exported policy as ``DIR/<label>-<steps>.onnx``.
+models are every selection check's policy (``checks/policy-<steps>.onnx``) and the selected policy
+(``policy.onnx``, at ``train.json``'s selected step) where no check file is of that step; a folder
+from before checks were kept also gives its last checkpoint (``checkpoint.zip``, of ``--agent``)
+where that is not the selected one. Each is evaluated as ONNX, as the leaderboard stores
+policies, deterministically on the evaluation banks of the task's zero-shot robots (``--robots``
+names others, or ``all``). The selection never sees those robots, so the spread over a seed's
+models is how much its zero-shot rate depends on which model is kept. Prints a markdown table;
+``--out`` keeps the counts as JSON, ``--export DIR`` keeps each checkpoint's exported policy as
+``DIR/<label>-<steps>.onnx``.
 
     .venv/bin/python tools/transfer_over_training.py --task GetUp-Scale-Wolfgang-k4-v2 \\
         --out k4.json s1=runs/study/GetUp-Scale-Wolfgang-k4-v2/crossq-cpu-rise+ae7d3e40/seed-1
@@ -60,12 +61,13 @@ def seed_models(seed_dir: Path) -> tuple[list[Model], int | None]:
     selected = (train.get("selection") or {}).get("selected_steps")
     checks = [(CHECK_FILE.fullmatch(p.name), p) for p in (seed_dir / SelectionCallback.CHECKS_DIR).glob("*.onnx")]
     models = [Model(int(m.group(1)), "check", p) for m, p in checks if m]
-    if not models:
-        if selected is not None and (seed_dir / "policy.onnx").is_file():
-            models.append(Model(int(selected), "selected", seed_dir / "policy.onnx"))
-        final = train.get("env_steps")
-        if (seed_dir / CHECKPOINT).is_file() and final is not None and final != selected:  # else the same model
-            models.append(Model(int(final), "final", seed_dir / CHECKPOINT))
+    kept_checks = bool(models)
+    # a run resumed onto a version that keeps checks may have selected an earlier model
+    if selected is not None and selected not in {m.steps for m in models} and (seed_dir / "policy.onnx").is_file():
+        models.append(Model(int(selected), "selected", seed_dir / "policy.onnx"))
+    final = train.get("env_steps")
+    if not kept_checks and (seed_dir / CHECKPOINT).is_file() and final is not None and final != selected:
+        models.append(Model(int(final), "final", seed_dir / CHECKPOINT))  # with checks, the last check is it
     if not models:
         raise ToolError(
             f"{seed_dir}: no models to evaluate (no {SelectionCallback.CHECKS_DIR}/policy-<steps>.onnx; "
