@@ -26,16 +26,19 @@ def _seed_dir(path, train: dict):
 
 
 def test_each_check_is_evaluated_on_the_zero_shot_robots(tool, tmp_path, capsys):
-    seed = _seed_dir(tmp_path / "seed-1", {"env_steps": 120, "selection": {"selected_steps": 120}})
+    checks = [{"steps": 60, "stood": 1, "episodes": 3, "mean_return": 0.5}, {"steps": 120, "stood": 3, "episodes": 3}]
+    seed = _seed_dir(tmp_path / "seed-1", {"env_steps": 120, "selection": {"selected_steps": 120, "checks": checks}})
     for steps in (120, 60):
         ZeroPolicy().export_onnx(seed / "checks" / f"policy-{steps}.onnx")
     (seed / "checks" / "notes.onnx").write_bytes(b"not a check")  # not policy-<steps>.onnx: ignored
-    out = tmp_path / "transfer.json"
-    assert tool.main(["--task", TASK, "--out", str(out), f"s1={seed}"]) == 0
+    out, png = tmp_path / "transfer.json", tmp_path / "transfer.png"
+    assert tool.main(["--task", TASK, "--out", str(out), "--figure", str(png), f"s1={seed}"]) == 0
+    assert png.read_bytes().startswith(b"\x89PNG")
     data = json.loads(out.read_text())
     assert data["robots"] == data["zero_shot_robots"] == ["sigmaban"] and data["spec_hash"] == get_spec(TASK).hash
     row = data["rows"]["s1"]
     assert row["selected_steps"] == 120 and [m["steps"] for m in row["models"]] == [60, 120]
+    assert row["training_checks"] == [{"steps": 60, "stood": 1, "episodes": 3}, {"steps": 120, "stood": 3, "episodes": 3}]
     assert all(m["kind"] == "check" and list(m["per_robot"]) == ["sigmaban"] for m in row["models"])
     assert all(m["per_robot"]["sigmaban"]["episodes"] == 100 for m in row["models"])
     assert all(m["per_robot"]["sigmaban"]["successes"] == 0 for m in row["models"])  # the zero policy
@@ -48,8 +51,8 @@ def test_a_selected_model_from_before_the_kept_checks_is_added(tool, tmp_path):
     ZeroPolicy().export_onnx(seed / "checks" / "policy-120.onnx")  # resumed at 100 onto checks being kept
     ZeroPolicy().export_onnx(seed / "policy.onnx")
     (seed / "checkpoint.zip").write_bytes(b"the last check is this model")
-    models, selected = tool.seed_models(seed)
-    assert selected == 40 and [(m.steps, m.kind) for m in models] == [(40, "selected"), (120, "check")]
+    models, selection = tool.seed_models(seed)
+    assert selection["selected_steps"] == 40 and [(m.steps, m.kind) for m in models] == [(40, "selected"), (120, "check")]
 
 
 def test_a_folder_without_checks_gives_its_selected_policy_and_last_checkpoint(tool, tmp_path):

@@ -8,8 +8,8 @@ where that is not the selected one. Each is evaluated as ONNX, as the leaderboar
 policies, deterministically on the evaluation banks of the task's zero-shot robots (``--robots``
 names others, or ``all``). The selection never sees those robots, so the spread over a seed's
 models is how much its zero-shot rate depends on which model is kept. Prints a markdown table;
-``--out`` keeps the counts as JSON, ``--export DIR`` keeps each checkpoint's exported policy as
-``DIR/<label>-<steps>.onnx``.
+``--out`` keeps the counts as JSON, ``--figure`` draws them over training, ``--export DIR`` keeps
+each checkpoint's exported policy as ``DIR/<label>-<steps>.onnx``.
 
     .venv/bin/python tools/transfer_over_training.py --task GetUp-Scale-Wolfgang-k4-v2 \\
         --out k4.json s1=runs/study/GetUp-Scale-Wolfgang-k4-v2/crossq-cpu-rise+ae7d3e40/seed-1
@@ -24,10 +24,11 @@ import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import torch
 
-from getup_bench._io import atomic_write_json
+from getup_bench._io import atomic_write_bytes, atomic_write_json
 from getup_bench.agents.base import AgentError, get_agent
 from getup_bench.agents.baselines import OnnxPolicy
 from getup_bench.agents.sb3 import CHECKPOINT, SelectionCallback
@@ -48,8 +49,8 @@ class Model:
     path: Path
 
 
-def seed_models(seed_dir: Path) -> tuple[list[Model], int | None]:
-    """A seed folder's models in step order, and its selected step (None if ``train.json`` has none)."""
+def seed_models(seed_dir: Path) -> tuple[list[Model], dict[str, Any]]:
+    """A seed folder's models in step order, and ``train.json``'s selection (empty if it has none)."""
     if not seed_dir.is_dir():
         raise ToolError(f"{seed_dir}: not a folder (give a run's seed-K folder)")
     try:
@@ -58,7 +59,8 @@ def seed_models(seed_dir: Path) -> tuple[list[Model], int | None]:
         train = {}
     except (OSError, ValueError) as exc:
         raise ToolError(f"{seed_dir / 'train.json'}: unreadable ({exc})") from None
-    selected = (train.get("selection") or {}).get("selected_steps")
+    selection = train.get("selection") or {}
+    selected = selection.get("selected_steps")
     checks = [(CHECK_FILE.fullmatch(p.name), p) for p in (seed_dir / SelectionCallback.CHECKS_DIR).glob("*.onnx")]
     models = [Model(int(m.group(1)), "check", p) for m, p in checks if m]
     kept_checks = bool(models)
@@ -73,7 +75,7 @@ def seed_models(seed_dir: Path) -> tuple[list[Model], int | None]:
             f"{seed_dir}: no models to evaluate (no {SelectionCallback.CHECKS_DIR}/policy-<steps>.onnx; "
             f"policy.onnx and {CHECKPOINT} need a train.json with selected_steps and env_steps)"
         )
-    return sorted(models, key=lambda m: m.steps), selected
+    return sorted(models, key=lambda m: m.steps), selection
 
 
 def rate(per_robot: dict[str, dict]) -> str:
@@ -90,6 +92,40 @@ def table(rows: dict[str, dict], robots: list[str]) -> list[str]:
     return lines
 
 
+def figure(task: str, rows: dict[str, dict], robots: list[str]) -> bytes:
+    """A panel per seed: each robot's success over training steps, the training-start checks
+    (the selection's score, grey) and the selected step (dotted)."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(rows), figsize=(4.2 * len(rows), 3.4), sharey=True, squeeze=False)
+    for ax, (label, row) in zip(axes[0], rows.items(), strict=True):
+        steps = [m["steps"] / 1e3 for m in row["models"]]
+        for i, robot in enumerate(robots):
+            rates = [100 * m["per_robot"][robot]["success_rate"] for m in row["models"]]
+            ax.plot(steps, rates, "o-", color=f"C{i}", ms=3, label=robot)
+        if checks := row.get("training_checks"):
+            ax.plot([c["steps"] / 1e3 for c in checks], [100 * c["stood"] / c["episodes"] for c in checks],
+                    "-", color="0.6", lw=1, label="training starts (selection)")  # fmt: skip
+        if row["selected_steps"] is not None:
+            ax.axvline(row["selected_steps"] / 1e3, color="0.3", ls=":", lw=1)
+        ax.set_title(f"{label} (dotted: selected)", fontsize=9)
+        ax.set_xlabel("transitions (k)")
+        ax.set_ylim(-3, 103)
+    axes[0][0].set_ylabel("stood %")
+    axes[0][-1].legend(fontsize=7, loc="lower right")
+    fig.suptitle(f"{task}: success along training", fontsize=10)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return buf.getvalue()
+
+
 def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as exported:
         return _main(argv, exported)
@@ -102,6 +138,7 @@ def _main(argv: list[str] | None, exported: str) -> int:
     ap.add_argument("--robots", help="comma-separated evaluation robots, or all (default: the task's zero-shot robots)")
     ap.add_argument("--out", help="write the counts here as JSON")
     ap.add_argument("--export", metavar="DIR", help="also write each checkpoint's policy as DIR/<label>-<steps>.onnx")
+    ap.add_argument("--figure", metavar="PNG", help="also draw the rates over training steps, a panel per seed")
     ap.add_argument("seeds", nargs="+", metavar="LABEL=SEED_DIR")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
@@ -120,7 +157,7 @@ def _main(argv: list[str] | None, exported: str) -> int:
         policy_class = get_agent(args.agent).policy_class
         found = {}  # every model is loaded before the first evaluation, so a bad one fails at once
         for label, _, path in labelled:
-            models, selected = seed_models(Path(path))
+            models, selection = seed_models(Path(path))
             loaded = []
             for m in models:
                 onnx = m.path
@@ -128,21 +165,25 @@ def _main(argv: list[str] | None, exported: str) -> int:
                     onnx = Path(args.export or exported) / f"{label}-{m.steps}.onnx"
                     policy_class.load(m.path).export_onnx(onnx)
                 loaded.append((m, OnnxPolicy.load(onnx)))
-            found[label] = (path, loaded, selected)
+            found[label] = (path, loaded, selection)
     except (AgentError, ToolError, UnknownTaskError) as exc:
         print(f"transfer_over_training: {exc}", file=sys.stderr)
         return 2
     rows = {}
-    for label, (path, loaded, selected) in found.items():
+    for label, (path, loaded, selection) in found.items():
         points = []
         for model, policy in loaded:
             per_robot = evaluate_policy(policy, spec, robots=robots)
             points.append({"steps": model.steps, "kind": model.kind, "file": model.path.name, "per_robot": per_robot})
-        rows[label] = {"seed_dir": path, "selected_steps": selected, "models": points}
+        training_checks = [{k: c[k] for k in ("steps", "stood", "episodes")} for c in selection.get("checks", [])]
+        rows[label] = {"seed_dir": path, "selected_steps": selection.get("selected_steps"), "models": points,
+                       "training_checks": training_checks}  # fmt: skip
     print("\n".join(table(rows, robots)))
     if args.out:
         atomic_write_json(args.out, {"task": args.task, "spec_hash": spec.hash, "robots": robots,
                                    "zero_shot_robots": list(spec.zero_shot_robots), "rows": rows})
+    if args.figure:
+        atomic_write_bytes(args.figure, figure(args.task, rows, robots))
     return 0
 
 
