@@ -102,7 +102,7 @@ def figure(task: str, rows: dict[str, dict], robots: list[str]) -> bytes:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(rows), figsize=(4.2 * len(rows), 3.4), sharey=True, squeeze=False)
+    fig, axes = plt.subplots(1, len(rows), figsize=(4.2 * len(rows), 3.7), sharey=True, squeeze=False)
     for ax, (label, row) in zip(axes[0], rows.items(), strict=True):
         steps = [m["steps"] / 1e3 for m in row["models"]]
         for i, robot in enumerate(robots):
@@ -117,9 +117,10 @@ def figure(task: str, rows: dict[str, dict], robots: list[str]) -> bytes:
         ax.set_xlabel("transitions (k)")
         ax.set_ylim(-3, 103)
     axes[0][0].set_ylabel("stood %")
-    axes[0][-1].legend(fontsize=7, loc="lower right")
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
     fig.suptitle(f"{task}: success along training", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
