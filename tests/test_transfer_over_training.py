@@ -84,15 +84,18 @@ def test_a_folder_without_checks_gives_its_selected_policy_and_last_checkpoint(t
         (["s1=EMPTY"], "EMPTY: no models to evaluate"),
         (["--task", "GetUp-Sigmaban-v2", "s1=EMPTY"], "GetUp-Sigmaban-v2 has no zero-shot robots: name the robots"),
         (["s1=BAD"], "not an ONNX model"),
+        (["s1=EMPTY", "s1=BAD"], "a LABEL is given twice"),
+        (["--figure", "NOWHERE/f.png", "s1=CHECKS"], "--figure NOWHERE/f.png: its folder does not exist"),
     ],
 )
 def test_bad_input_is_one_line_before_any_evaluation(tool, tmp_path, capsys, args, message):
     _seed_dir(tmp_path / "EMPTY", {})
     (_seed_dir(tmp_path / "BAD", {}) / "checks").mkdir()
     (tmp_path / "BAD" / "checks" / "policy-60.onnx").write_bytes(b"garbage")
+    ZeroPolicy().export_onnx(_seed_dir(tmp_path / "CHECKS", {}) / "checks" / "policy-60.onnx")
     out = tmp_path / "transfer.json"
     argv = [a.replace("MISSING", str(tmp_path / "MISSING")).replace("EMPTY", str(tmp_path / "EMPTY"))
-            .replace("BAD", str(tmp_path / "BAD")) for a in args]  # fmt: skip
+            .replace("BAD", str(tmp_path / "BAD")).replace("CHECKS", str(tmp_path / "CHECKS")) for a in args]  # fmt: skip
     assert tool.main(["--task", TASK, "--out", str(out), *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("transfer_over_training: ") and message in err and "\n" not in err

@@ -155,6 +155,8 @@ def _main(argv: list[str] | None, exported: str) -> int:
         labelled = [item.partition("=") for item in args.seeds]
         if bad := [item for item, (_, eq, _) in zip(args.seeds, labelled, strict=True) if not eq]:
             raise ToolError(f"{bad[0]}: give each seed folder as LABEL=SEED_DIR, e.g. s1=runs/…/seed-1")
+        if len({label for label, _, _ in labelled}) < len(labelled):
+            raise ToolError("a LABEL is given twice: give each seed folder its own label (s1=…, s2=…)")
         policy_class = get_agent(args.agent).policy_class
         found = {}  # every model is loaded before the first evaluation, so a bad one fails at once
         for label, _, path in labelled:
@@ -164,9 +166,16 @@ def _main(argv: list[str] | None, exported: str) -> int:
                 onnx = m.path
                 if onnx.suffix != ".onnx":  # evaluated as exported, as every other model here is
                     onnx = Path(args.export or exported) / f"{label}-{m.steps}.onnx"
-                    policy_class.load(m.path).export_onnx(onnx)
+                    policy = policy_class.load(m.path)
+                    try:
+                        policy.export_onnx(onnx)
+                    except OSError as exc:
+                        raise ToolError(f"--export {onnx.parent}: cannot write there ({exc.strerror})") from None
                 loaded.append((m, OnnxPolicy.load(onnx)))
             found[label] = (path, loaded, selection)
+        for flag, out in (("--out", args.out), ("--figure", args.figure)):  # before, not after, the evaluations
+            if out and not Path(out).resolve().parent.is_dir():
+                raise ToolError(f"{flag} {out}: its folder does not exist (create it first)")
     except (AgentError, ToolError, UnknownTaskError) as exc:
         print(f"transfer_over_training: {exc}", file=sys.stderr)
         return 2
