@@ -19,7 +19,7 @@ def tool(load_script):
     return load_script("tools/transfer_over_training.py")
 
 
-def _seed_dir(path, train: dict):
+def _seed_dir(path, train: dict | list):
     path.mkdir(parents=True)
     (path / "train.json").write_text(json.dumps(train))
     return path
@@ -85,6 +85,7 @@ def test_a_folder_without_checks_gives_its_selected_policy_and_last_checkpoint(t
         (["--task", "GetUp-Sigmaban-v2", "s1=EMPTY"], "GetUp-Sigmaban-v2 has no zero-shot robots: name the robots"),
         (["s1=BAD"], "not an ONNX model"),
         (["s1=EMPTY", "s1=BAD"], "a LABEL is given twice"),
+        (["s1=LIST"], "train.json is not a JSON object; give a finished or running seed folder"),
         (["--figure", "NOWHERE/f.png", "s1=CHECKS"], "--figure NOWHERE/f.png: its folder does not exist"),
     ],
 )
@@ -93,9 +94,10 @@ def test_bad_input_is_one_line_before_any_evaluation(tool, tmp_path, capsys, arg
     (_seed_dir(tmp_path / "BAD", {}) / "checks").mkdir()
     (tmp_path / "BAD" / "checks" / "policy-60.onnx").write_bytes(b"garbage")
     ZeroPolicy().export_onnx(_seed_dir(tmp_path / "CHECKS", {}) / "checks" / "policy-60.onnx")
+    _seed_dir(tmp_path / "LIST", [])
     out = tmp_path / "transfer.json"
     argv = [a.replace("MISSING", str(tmp_path / "MISSING")).replace("EMPTY", str(tmp_path / "EMPTY"))
-            .replace("BAD", str(tmp_path / "BAD")).replace("CHECKS", str(tmp_path / "CHECKS")) for a in args]  # fmt: skip
+            .replace("BAD", str(tmp_path / "BAD")).replace("CHECKS", str(tmp_path / "CHECKS")).replace("LIST", str(tmp_path / "LIST")) for a in args]  # fmt: skip
     assert tool.main(["--task", TASK, "--out", str(out), *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("transfer_over_training: ") and message in err and "\n" not in err

@@ -18,8 +18,6 @@ each checkpoint's exported policy as ``DIR/<label>-<steps>.onnx``.
 from __future__ import annotations
 
 import argparse
-import json
-import re
 import sys
 import tempfile
 from dataclasses import dataclass
@@ -31,11 +29,11 @@ import torch
 from getup_bench._io import atomic_write_bytes, atomic_write_json
 from getup_bench.agents.base import AgentError, get_agent
 from getup_bench.agents.baselines import OnnxPolicy
+from getup_bench.agents.run import RunError, read_record
 from getup_bench.agents.sb3 import CHECKPOINT, SelectionCallback
 from getup_bench.eval.evaluate import evaluate_policy
+from getup_bench.leaderboard.render import _png
 from getup_bench.tasks.registry import UnknownTaskError, get_spec
-
-CHECK_FILE = re.compile(r"policy-(\d+)\.onnx")
 
 
 class ToolError(Exception):
@@ -53,16 +51,14 @@ def seed_models(seed_dir: Path) -> tuple[list[Model], dict[str, Any]]:
     """A seed folder's models in step order, and ``train.json``'s selection (empty if it has none)."""
     if not seed_dir.is_dir():
         raise ToolError(f"{seed_dir}: not a folder (give a run's seed-K folder)")
-    try:
-        train = json.loads((seed_dir / "train.json").read_text())
-    except FileNotFoundError:
-        train = {}
-    except (OSError, ValueError) as exc:
-        raise ToolError(f"{seed_dir / 'train.json'}: unreadable ({exc})") from None
+    record = seed_dir / "train.json"
+    try:  # a running seed has none yet
+        train = read_record(record, "give a finished or running seed folder") if record.exists() else {}
+    except RunError as exc:
+        raise ToolError(str(exc)) from None
     selection = train.get("selection") or {}
     selected = selection.get("selected_steps")
-    checks = [(CHECK_FILE.fullmatch(p.name), p) for p in (seed_dir / SelectionCallback.CHECKS_DIR).glob("*.onnx")]
-    models = [Model(int(m.group(1)), "check", p) for m, p in checks if m]
+    models = [Model(steps, "check", p) for steps, p in SelectionCallback.check_policies(seed_dir).items()]
     kept_checks = bool(models)
     # a run resumed onto a version that keeps checks may have selected an earlier model
     if selected is not None and selected not in {m.steps for m in models} and (seed_dir / "policy.onnx").is_file():
@@ -71,8 +67,9 @@ def seed_models(seed_dir: Path) -> tuple[list[Model], dict[str, Any]]:
     if not kept_checks and (seed_dir / CHECKPOINT).is_file() and final is not None and final != selected:
         models.append(Model(int(final), "final", seed_dir / CHECKPOINT))  # with checks, the last check is it
     if not models:
+        check_file = SelectionCallback.CHECK_POLICY.format(steps="<steps>")
         raise ToolError(
-            f"{seed_dir}: no models to evaluate (no {SelectionCallback.CHECKS_DIR}/policy-<steps>.onnx; "
+            f"{seed_dir}: no models to evaluate (no {SelectionCallback.CHECKS_DIR}/{check_file}; "
             f"policy.onnx and {CHECKPOINT} need a train.json with selected_steps and env_steps)"
         )
     return sorted(models, key=lambda m: m.steps), selection
@@ -95,8 +92,6 @@ def table(rows: dict[str, dict], robots: list[str]) -> list[str]:
 def figure(task: str, rows: dict[str, dict], robots: list[str]) -> bytes:
     """A panel per seed: each robot's success over training steps, the training-start checks
     (the selection's score, grey) and the selected step (dotted)."""
-    import io
-
     import matplotlib
 
     matplotlib.use("Agg")
@@ -121,10 +116,9 @@ def figure(task: str, rows: dict[str, dict], robots: list[str]) -> bytes:
     fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
     fig.suptitle(f"{task}: success along training", fontsize=10)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    png = _png(fig)
     plt.close(fig)
-    return buf.getvalue()
+    return png
 
 
 def main(argv: list[str] | None = None) -> int:

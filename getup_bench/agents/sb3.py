@@ -411,6 +411,18 @@ class SelectionCallback(BaseCallback):
     STATE = "getup_selection_state"
     PATTERN = "selected-*.zip"
     CHECKS_DIR = "checks"
+    CHECK_POLICY = "policy-{steps}.onnx"  # in CHECKS_DIR
+
+    @classmethod
+    def check_policies(cls, out_dir: Path) -> dict[int, Path]:
+        """The check policies a run kept in ``out_dir``, by step (empty if none)."""
+        prefix, suffix = cls.CHECK_POLICY.split("{steps}")
+        found = {}
+        for p in (out_dir / cls.CHECKS_DIR).glob(f"{prefix}*{suffix}"):
+            steps = p.name.removeprefix(prefix).removesuffix(suffix)
+            if steps.isdecimal():
+                found[int(steps)] = p
+        return found
 
     def __init__(
         self, out_dir: Path, every: int, check, policy_class: type[SB3Policy], bar: ProgressBar | None = None
@@ -465,7 +477,7 @@ class SelectionCallback(BaseCallback):
         with torch.random.fork_rng(devices=[]):
             policy = self.policy_class(self.model)
             score = {"steps": int(self.num_timesteps), **self.check(policy)}
-            policy.export_onnx(self.out_dir / self.CHECKS_DIR / f"policy-{score['steps']}.onnx")
+            policy.export_onnx(self.out_dir / self.CHECKS_DIR / self.CHECK_POLICY.format(steps=score["steps"]))
         self.state["checks"].append(score)
         self.logger.record("eval/training_starts_stood", score["stood"] / score["episodes"])
         best = self.best()
