@@ -120,7 +120,8 @@ def _expand(pattern: str) -> list[str]:
 
 def test_the_study_progress_table_counts_the_committed_seeds():
     """Each row of docs/results.md's study progress table claims as many finished seeds as
-    docs/data/runs holds for its tasks (a seed is finished with its eval.json committed)."""
+    docs/data/runs holds for its tasks (a seed is finished with its eval.json committed), out of
+    as many as the study file runs."""
     text = (ROOT / "docs" / "results.md").read_text()
     study = text[text.index("## The cross-morphology study") :]
     rows = re.findall(r"^\| [^|]*`(GetUp-[^`]+)`[^|]* \| [^|]+ \| [^|]+ \| (\d+) of (\d+)", study, re.M)
@@ -128,9 +129,12 @@ def test_the_study_progress_table_counts_the_committed_seeds():
     from getup_bench.sweep.spec import load_config
 
     # the study's own run folders (a side experiment on the same task has another label)
-    folders = {r.key.task: r.key.group_dir(ROOT / "docs" / "data" / "runs") for r in load_config(ROOT / "studies" / "cross-morphology-v2.toml").runs}
-    for pattern, done, _ in rows:
+    runs = load_config(ROOT / "studies" / "cross-morphology-v2.toml").runs
+    folders = {r.key.task: r.key.group_dir(ROOT / "docs" / "data" / "runs") for r in runs}
+    for pattern, done, total in rows:
         tasks = _expand(pattern)
         assert set(tasks) <= set(folders), f"{pattern}: not all of {tasks} are runs of the study"
         found = [p for t in tasks for p in folders[t].glob("seed-*/eval.json")]
         assert len(found) == int(done), f"{pattern}: the table says {done} seeds done, docs/data/runs holds {len(found)}"
+        planned = sum(r.key.task in tasks for r in runs)
+        assert int(total) == planned, f"{pattern}: the table says {total} seeds, the study file runs {planned}"
