@@ -46,6 +46,14 @@ def test_each_check_is_evaluated_on_the_zero_shot_robots(tool, tmp_path, capsys)
     assert "| s1 | 60 | check | 0 |  |" in table and "| s1 | 120 | check | 0 | yes |" in table
 
 
+def test_robot_names_may_have_spaces_around_the_commas(tool, tmp_path):
+    seed = _seed_dir(tmp_path / "seed-1", {"env_steps": 60, "selection": {"selected_steps": 60}})
+    ZeroPolicy().export_onnx(seed / "checks" / "policy-60.onnx")
+    out = tmp_path / "transfer.json"
+    assert tool.main(["--task", TASK, "--robots", " sigmaban , ", "--out", str(out), f"s1={seed}"]) == 0
+    assert json.loads(out.read_text())["robots"] == ["sigmaban"]
+
+
 def test_a_selected_model_from_before_the_kept_checks_is_added(tool, tmp_path):
     seed = _seed_dir(tmp_path / "seed-1", {"env_steps": 120, "selection": {"selected_steps": 40}})
     ZeroPolicy().export_onnx(seed / "checks" / "policy-120.onnx")  # resumed at 100 onto checks being kept

@@ -141,7 +141,7 @@ def _main(argv: list[str] | None, exported: str) -> int:
         spec = get_spec(args.task)
         robots = list(spec.zero_shot_robots)
         if args.robots:
-            robots = list(spec.eval_robots) if args.robots == "all" else args.robots.split(",")
+            robots = list(spec.eval_robots) if args.robots.strip() == "all" else [r.strip() for r in args.robots.split(",") if r.strip()]
         if not robots:
             raise ToolError(f"{args.task} has no zero-shot robots: name the robots to evaluate with --robots")
         if unknown := sorted(set(robots) - set(spec.eval_robots)):
