@@ -54,6 +54,33 @@ def test_robot_names_may_have_spaces_around_the_commas(tool, tmp_path):
     assert json.loads(out.read_text())["robots"] == ["sigmaban"]
 
 
+def test_add_keeps_the_seeds_of_an_earlier_out(tool, tmp_path, capsys):
+    for k in (1, 2):
+        seed = _seed_dir(tmp_path / f"seed-{k}", {"env_steps": 60, "selection": {"selected_steps": 60}})
+        ZeroPolicy().export_onnx(seed / "checks" / "policy-60.onnx")
+    out, png = tmp_path / "transfer.json", tmp_path / "transfer.png"
+    assert tool.main(["--task", TASK, "--out", str(out), "--add", f"s1={tmp_path / 'seed-1'}"]) == 0  # a first --out
+    assert tool.main(["--task", TASK, "--out", str(out), "--add", "--figure", str(png), f"s2={tmp_path / 'seed-2'}"]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert list(rows) == ["s1", "s2"] and rows["s1"]["seed_dir"] == str(tmp_path / "seed-1")
+    written = out.read_text()
+    capsys.readouterr()
+    for args, message in [
+        (["--add", "s2=SEED"], "it already holds s2 (give the new seeds other labels)"),
+        (["--add", "--robots", "all", "s3=SEED"], "not GetUp-LOO-Sigmaban-v2 on ['bez1', "),
+        (["--add", "--task", "GetUp-LOO-Wolfgang-v2", "s3=SEED"], "it holds GetUp-LOO-Sigmaban-v2 on ['sigmaban'], not"),
+    ]:
+        argv = ["--task", TASK, "--out", str(out), *[a.replace("SEED", str(tmp_path / "seed-2")) for a in args]]
+        if argv.count("--task") == 2:
+            argv = argv[2:]
+        assert tool.main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert message in err and "\n" not in err, err
+    assert out.read_text() == written
+    assert tool.main(["--task", TASK, "--add", f"s3={tmp_path / 'seed-2'}"]) == 2
+    assert "--add keeps the seeds of an earlier --out: give --out too" in capsys.readouterr().err
+
+
 def test_a_selected_model_from_before_the_kept_checks_is_added(tool, tmp_path):
     seed = _seed_dir(tmp_path / "seed-1", {"env_steps": 120, "selection": {"selected_steps": 40}})
     ZeroPolicy().export_onnx(seed / "checks" / "policy-120.onnx")  # resumed at 100 onto checks being kept

@@ -8,8 +8,9 @@ where that is not the selected one. Each is evaluated as ONNX, as the leaderboar
 policies, deterministically on the evaluation banks of the task's zero-shot robots (``--robots``
 names others, or ``all``). The selection never sees those robots, so the spread over a seed's
 models is how much its zero-shot rate depends on which model is kept. Prints a markdown table;
-``--out`` keeps the counts as JSON, ``--figure`` draws them over training, ``--export DIR`` keeps
-each checkpoint's exported policy as ``DIR/<label>-<steps>.onnx``.
+``--out`` keeps the counts as JSON (with ``--add``, beside the seeds an earlier ``--out`` of the
+same task and robots holds), ``--figure`` draws them over training, ``--export DIR`` keeps each
+checkpoint's exported policy as ``DIR/<label>-<steps>.onnx``.
 
     .venv/bin/python tools/transfer_over_training.py --task GetUp-Scale-Wolfgang-k4-v2 \\
         --out k4.json s1=runs/study/GetUp-Scale-Wolfgang-k4-v2/crossq-cpu-rise+ae7d3e40/seed-1
@@ -126,12 +127,34 @@ def main(argv: list[str] | None = None) -> int:
         return _main(argv, exported)
 
 
+def earlier_rows(out: str | None, spec, robots: list[str], labels: list[str]) -> dict[str, dict]:
+    """The seeds an earlier ``--out`` holds, for ``--add``: the same task, spec and robots."""
+    if not out:
+        raise ToolError("--add keeps the seeds of an earlier --out: give --out too")
+    if not Path(out).exists():
+        return {}
+    try:
+        earlier = read_record(Path(out), "give the JSON an earlier --out wrote")
+    except RunError as exc:
+        raise ToolError(str(exc)) from None
+    if (earlier.get("task"), earlier.get("spec_hash"), earlier.get("robots")) != (spec.id, spec.hash, robots):
+        raise ToolError(
+            f"--add {out}: it holds {earlier.get('task')} on {earlier.get('robots')}, not {spec.id} on {robots} "
+            "(give the same --task and --robots, or another --out)"
+        )
+    rows = earlier.get("rows") or {}
+    if again := sorted(set(rows) & set(labels)):
+        raise ToolError(f"--add {out}: it already holds {', '.join(again)} (give the new seeds other labels)")
+    return rows
+
+
 def _main(argv: list[str] | None, exported: str) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--task", required=True)
     ap.add_argument("--agent", default="crossq", choices=("crossq", "sac", "tqc"), help=f"of {CHECKPOINT} files")
     ap.add_argument("--robots", help="comma-separated evaluation robots, or all (default: the task's zero-shot robots)")
     ap.add_argument("--out", help="write the counts here as JSON")
+    ap.add_argument("--add", action="store_true", help="keep the seeds already in --out (same task and robots)")
     ap.add_argument("--export", metavar="DIR", help="also write each checkpoint's policy as DIR/<label>-<steps>.onnx")
     ap.add_argument("--figure", metavar="PNG", help="also draw the rates over training steps, a panel per seed")
     ap.add_argument("seeds", nargs="+", metavar="LABEL=SEED_DIR")
@@ -170,10 +193,11 @@ def _main(argv: list[str] | None, exported: str) -> int:
         for flag, out in (("--out", args.out), ("--figure", args.figure)):  # before, not after, the evaluations
             if out and not Path(out).resolve().parent.is_dir():
                 raise ToolError(f"{flag} {out}: its folder does not exist (create it first)")
+        kept = earlier_rows(args.out, spec, robots, list(found)) if args.add else {}
     except (AgentError, ToolError, UnknownTaskError) as exc:
         print(f"transfer_over_training: {exc}", file=sys.stderr)
         return 2
-    rows = {}
+    rows = dict(kept)
     for label, (path, loaded, selection) in found.items():
         points = []
         for model, policy in loaded:
