@@ -658,7 +658,7 @@ def test_the_study_file_scales_the_recipe_by_training_robots():
 
     cfg = load_config(Path(__file__).parents[1] / "studies" / "cross-morphology-v2.toml")
     base = get_agent("crossq").preset("cpu-rise")
-    assert len(cfg.runs) == 53  # k = 1 of the scaling curve is the OP3Rot specialist's runs
+    assert len(cfg.runs) == 55  # k = 1 of the scaling curve is the OP3Rot specialist's runs; k = 2, 3 have 3 seeds
     for run in cfg.runs:
         k = len(get_spec(run.key.task).train_robots)
         changed = dict(pair.split("=") for pair in run.sets)
