@@ -500,7 +500,7 @@ def test_render_shows_reported_rows(board, tmp_path, capsys):
     assert "Reported (publications" in readme[readme.index("## Leave-one-out") :]
     # the paper's scaling curves, tested: zero-shot success rises with the training morphologies
     trend = readme[readme.index("Scaling trend (reported entries, task v1)") :]
-    assert "| Wolfgang | 1, 2, 3, 4, 5, 6 | 60 | +6.7 | [+3.9, +9.1] |" in trend
+    assert "| Wolfgang | 1, 2, 3, 4, 5, 6 | 60 | +6.7 | [+3.6, +9.7] |" in trend
     assert "| Sigmaban | 1, 2, 3, 4, 5, 6 | 60 | +8.4 |" in trend
     # beside the specialists: LOO-Wolfgang (the paper's shared policy), and where an entry exists
     # the policy shared by all seven (the repository's boards hold the released one)
@@ -782,7 +782,7 @@ def test_study_view_tables_and_goals(board, tmp_path):
     scaling = text[text.index("### Scaling") :]
     assert "| 6 | `GetUp-LOO-Wolfgang` | 3 | 60 / 70 / 80 |" in scaling  # the LOO entry stands in at k = 6
     assert "Trend, measured: +11.0 pp per morphology [" in scaling and "(k = 1, 6; 5 seeds)" in scaling
-    assert "Trend, paper: +6.7 pp per morphology [+3.9, +9.1]" in scaling
+    assert "Trend, paper: +6.7 pp per morphology [+3.6, +9.7]" in scaling
     bridge = text[text.index("### The bridge") :]
     assert "| Wolfgang | 60 / 70 | **65.0**" in bridge and "| 70.0 [" in bridge  # v1 beside v2
 

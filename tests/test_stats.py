@@ -132,7 +132,28 @@ def test_trend_of_bimodal_seeds_without_a_trend_spans_zero():
 def test_trend_needs_two_k_and_says_when_it_has_no_interval():
     with pytest.raises(ValueError, match="two or more k"):
         trend({3: [10.0, 20.0], 4: []})
-    one = trend({1: [10.0], 2: [30.0]})
-    assert one.slope == pytest.approx(20.0) and one.ci95 is None and "one seed per k" in one.note
-    flat = trend({1: [10.0, 10.0], 2: [30.0, 30.0]})
-    assert flat.ci95 == pytest.approx((20.0, 20.0)) and "degenerate" in flat.note
+    two = trend({1: [10.0], 2: [30.0]})
+    assert two.slope == pytest.approx(20.0) and two.ci95 is None and two.p is None and "two points" in two.note
+    line = trend({1: [10.0, 10.0], 2: [30.0, 30.0]})
+    assert line.ci95 == pytest.approx((20.0, 20.0)) and "degenerate" in line.note
+    flat = trend({1: [50.0], 2: [50.0], 3: [50.0]})
+    assert flat.slope == 0.0 and flat.ci95 == (0.0, 0.0) and flat.p is None and "all values equal" in flat.note
+    one_seed_a_k = trend({1: [10.0], 2: [30.0], 3: [35.0]})  # three points: an interval from the fit
+    assert one_seed_a_k.ci95[0] < one_seed_a_k.slope < one_seed_a_k.ci95[1] and one_seed_a_k.note is None
+
+
+def test_the_trend_interval_is_the_slopes_t_interval_and_holds_its_level_with_few_seeds():
+    """With two or three seeds a k (the study's design) the 95 % interval covers the true slope in
+    about 95 % of simulated studies; a bootstrap over the seeds within each k covers far less."""
+    design = {1: 3, 2: 3, 3: 3, 4: 2, 5: 2, 6: 3}
+    rng = np.random.default_rng(0)
+    held = []
+    for _ in range(400):
+        values = {k: 30 + 6.7 * k + 22 * rng.standard_normal(n) for k, n in design.items()}
+        t = trend(values)
+        x = np.concatenate([np.full(n, k, float) for k, n in design.items()])
+        fit = st.linregress(x, np.concatenate(list(values.values())))
+        half = st.t.ppf(0.975, len(x) - 2) * fit.stderr
+        assert t.ci95 == pytest.approx((fit.slope - half, fit.slope + half))
+        held.append(t.ci95[0] <= 6.7 <= t.ci95[1])
+    assert 0.92 <= np.mean(held) <= 0.98

@@ -1,8 +1,9 @@
-"""Statistics over per-seed success rates, as the paper computes them (uhg-spec.md §11).
+"""Statistics over per-seed success rates; the means' CIs as the paper computes them.
 
 One value per independently trained policy (seed). ``summarize`` gives mean, sample SD, SEM and a
 95 % BCa bootstrap CI (10,000 resamples, seeded); ``welch`` gives Welch's t-test and the Welch CI
-of the difference of means; ``wilson`` is the binomial CI of one policy's rate over N episodes.
+of the difference of means; ``wilson`` is the binomial CI of one policy's rate over N episodes;
+``trend`` is the least-squares slope of per-seed rates against the number of training robots.
 """
 
 from __future__ import annotations
@@ -172,8 +173,11 @@ def wilson(successes: int, episodes: int, confidence: float = CONFIDENCE) -> tup
 class Trend:
     """Least-squares slope of per-seed values against the number of training morphologies k.
 
-    ``ci95``: stratified bootstrap (seeds resampled within each k; BCa, else percentile), ``None``
-    when no k has two seeds; ``p``: one-sided t-test of slope > 0 (``scipy.stats.linregress``)."""
+    ``ci95``: the slope's t-interval (``scipy.stats.linregress``'s standard error, n − 2 degrees of
+    freedom), ``None`` with two points; ``p``: one-sided t-test of slope > 0, the same model. A
+    bootstrap over the seeds within each k is not used: with two or three seeds a k it resamples
+    too little spread and its 95 % interval covers the true slope far less often
+    (``tools/interval_coverage.py``)."""
 
     slope: float
     ci95: tuple[float, float] | None
@@ -189,59 +193,21 @@ class Trend:
         return d
 
 
-def _pooled(ks: Sequence[int], samples: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """The points (k, value) of all samples; samples may carry leading batch axes."""
-    x = np.concatenate([np.full(s.shape[-1], k, float) for k, s in zip(ks, samples, strict=True)])
-    return x, np.concatenate(samples, axis=-1)
-
-
-def _slope(ks: Sequence[int], samples: Sequence[np.ndarray]) -> np.ndarray:
-    """OLS slope of the pooled points (k, value), per leading batch index."""
-    x, y = _pooled(ks, samples)
-    dx = x - x.mean()
-    return (y - y.mean(axis=-1, keepdims=True)) @ dx / (dx @ dx)
-
-
-def trend(values_by_k: dict[int, Sequence[float]], seed: int = 0, n_resamples: int = N_RESAMPLES) -> Trend:
+def trend(values_by_k: dict[int, Sequence[float]]) -> Trend:
     """The scaling trend of per-seed values ``{k: [value per seed]}`` (at least two k)."""
     ks = tuple(sorted(k for k, v in values_by_k.items() if len(v)))
     if len(ks) < 2:
         raise ValueError(f"a trend needs per-seed values at two or more k, got k = {list(ks)}")
-    samples = [_as_array(values_by_k[k]) for k in ks]
-    slope = float(_slope(ks, samples))
-    x, y = _pooled(ks, samples)
+    x = np.concatenate([np.full(len(values_by_k[k]), k, float) for k in ks])
+    y = np.concatenate([_as_array(values_by_k[k]) for k in ks])
     n = len(y)
-    p = None
-    if n > 2 and np.ptp(y) > 0:
-        p = float(st.linregress(x, y, alternative="greater").pvalue)
-    if all(len(s) < 2 for s in samples):
-        return Trend(slope, None, p, ks, n, note="one seed per k: no bootstrap interval")
-    if all(np.all(s == s[0]) for s in samples):
-        return Trend(slope, (slope, slope), p, ks, n, note="no spread within any k: degenerate CI")
-    note = None
-    ci = _stratified_ci(ks, samples, "BCa", seed, n_resamples)
-    if ci is None:
-        ci, note = (
-            _stratified_ci(ks, samples, "percentile", seed, n_resamples),
-            "BCa undefined; percentile bootstrap CI",
-        )
-    return Trend(slope, ci, p, ks, n, note=note)
-
-
-def _stratified_ci(ks, samples, method: str, seed: int, n_resamples: int) -> tuple[float, float] | None:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            res = st.bootstrap(
-                tuple(samples),
-                lambda *s, axis=-1: _slope(ks, s),
-                n_resamples=n_resamples,
-                confidence_level=CONFIDENCE,
-                method=method,
-                vectorized=True,
-                random_state=np.random.RandomState(seed),
-            )
-        except ValueError:
-            return None
-    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    return (lo, hi) if math.isfinite(lo) and math.isfinite(hi) else None
+    dx = x - x.mean()
+    slope = float((y - y.mean()) @ dx / (dx @ dx))
+    if n == 2:
+        return Trend(slope, None, None, ks, n, note="two points: no interval or test")
+    if np.ptp(y) == 0:
+        return Trend(slope, (slope, slope), None, ks, n, note="all values equal: degenerate CI")
+    fit = st.linregress(x, y, alternative="greater")
+    half = float(st.t.ppf(0.5 + CONFIDENCE / 2, n - 2) * fit.stderr)
+    note = "every point on the line: degenerate CI" if half == 0 else None
+    return Trend(slope, (slope - half, slope + half), float(fit.pvalue), ks, n, note=note)

@@ -438,7 +438,7 @@ def readme(
                     parts += [
                         "",
                         f"Scaling trend ({what} entries, task {ver}): least-squares slope of the per-seed zero-shot",
-                        "rates against k; 95 % CI by bootstrap over seeds within each k; p: one-sided t-test of slope > 0.",
+                        "rates against k; 95 % CI: t-interval of the slope; p: one-sided t-test of slope > 0.",
                         "",
                         *trends,
                     ]

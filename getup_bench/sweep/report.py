@@ -228,7 +228,7 @@ def write_report(m: Manifest, keys: set[RunKey] | None = None) -> Path:
                 "## Scaling trend",
                 "",
                 "Least-squares slope of the per-seed zero-shot rates against the number of training "
-                "morphologies k; 95 % CI by bootstrap over seeds within each k; p: one-sided t-test of slope > 0.",
+                "morphologies k; 95 % CI: t-interval of the slope; p: one-sided t-test of slope > 0.",
                 "",
                 *trends,
             ]
