@@ -98,7 +98,8 @@ def render_html(
         f"<style>{STYLE}</style></head><body>",
         "<h1>getup-bench leaderboards</h1>",
         "<p>Success rates are percent of evaluation episodes, averaged over independently trained seeds "
-        "(95 % CI: BCa bootstrap over the per-seed rates). <b>#</b> ranks the entries that meet the ranking "
+        "(95 % CI: BCa bootstrap over the per-seed rates; with 2 or 3 seeds it holds the true mean only about half to "
+        "three quarters of the time). <b>#</b> ranks the entries that meet the ranking "
         "rules (at least five seeds, every state of every evaluation bank, the pinned banks); the others are "
         "provisional, with the reasons in <i>standing</i>. Reported rows come from publications and are "
         "listed apart. Click a column header to sort.</p>",

@@ -372,7 +372,7 @@ def goals(view: StudyView) -> Section:
 INTRO = (
     "Measured: the best submitted or verified entry of each task of task {version}; paper: its reported "
     "rows (task v1, the released environment and its evaluation states). Success % over seeds with 95 % BCa "
-    "CIs; Δ and p: difference of means and Welch's t-test of the per-seed rates (no correction)."
+    "CIs (with 2 or 3 seeds they hold the true mean about 50 and 72 % of the time); Δ and p: difference of means and Welch's t-test of the per-seed rates (no correction)."
 )
 
 
