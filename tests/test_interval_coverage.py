@@ -12,7 +12,9 @@ def tool(load_script):
 
 def test_the_slopes_t_interval_holds_its_level_and_few_seed_bootstraps_do_not(tool, capsys):
     assert tool.main(["--seeds", "1:2,2:2,3:2,4:2", "--studies", "200", "--resamples", "200", "--mean-seeds", "2"]) == 0
-    rows = {line.split(" | ")[0].strip("| "): line for line in capsys.readouterr().out.splitlines() if line.startswith("| ")}
+    out = capsys.readouterr().out
+    assert "the trend's t-test finds the slope above zero (p < 0.05) in " in out
+    rows = {line.split(" | ")[0].strip("| "): line for line in out.splitlines() if line.startswith("| ")}
     coverage = {name: float(rows[name].split(" | ")[1].rstrip("%")) for name in ("t-interval", "bootstrap within k", "2")}
     assert coverage["t-interval"] >= 90 and coverage["bootstrap within k"] < 88 and coverage["2"] < 70
 

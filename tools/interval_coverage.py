@@ -3,7 +3,8 @@
 Simulates studies whose per-seed zero-shot rates are ``base + slope * k`` plus normal seed noise of
 SD ``--sd`` percentage points, with ``--seeds`` seeds at each k, and counts how often each interval
 holds the true slope: the t-interval of the least-squares slope (what ``getup_bench.eval.stats.trend``
-reports) and a BCa bootstrap that resamples the seeds within each k. Then, for each seed count
+reports) and a BCa bootstrap that resamples the seeds within each k, and how often the trend's
+one-sided t-test finds the slope above zero at p < 0.05 (its power at that slope). Then, for each seed count
 of ``--mean-seeds``, how often the 95 % BCa bootstrap CI of a mean (``stats.summarize``, the
 paper's interval, which every entry reports) holds the true mean.
 
@@ -82,10 +83,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     rng = np.random.default_rng(0)
     held = {"t-interval": [], "bootstrap within k": []}
+    found = []
     widths = {name: [] for name in held}
     for i in range(args.studies):
         values = {k: 30 + args.slope * k + args.sd * rng.standard_normal(n) for k, n in design.items()}
-        for name, ci in (("t-interval", trend(values).ci95), ("bootstrap within k", bootstrap_within_k(values, args.resamples, i))):
+        fit = trend(values)
+        found.append(fit.p is not None and fit.p < 0.05)
+        for name, ci in (("t-interval", fit.ci95), ("bootstrap within k", bootstrap_within_k(values, args.resamples, i))):
             if ci is not None:
                 held[name].append(ci[0] <= args.slope <= ci[1])
                 widths[name].append(ci[1] - ci[0])
@@ -94,6 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---:|---:|---:|")
     for name, hits in held.items():
         print(f"| {name} | {np.mean(hits):.1%} | {np.median(widths[name]):.1f} | {len(hits)} |")
+    print(f"the trend's t-test finds the slope above zero (p < 0.05) in {np.mean(found):.1%} of the studies")
     print(f"\nmean: seed SD {args.sd:g} pp, {args.studies} studies a seed count")
     print("| seeds | BCa bootstrap CI covers the true mean | median width, pp |")
     print("|---:|---:|---:|")
