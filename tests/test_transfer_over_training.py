@@ -31,6 +31,7 @@ def test_each_check_is_evaluated_on_the_zero_shot_robots(tool, tmp_path, capsys)
     for steps in (120, 60):
         ZeroPolicy().export_onnx(seed / "checks" / f"policy-{steps}.onnx")
     (seed / "checks" / "notes.onnx").write_bytes(b"not a check")  # not policy-<steps>.onnx: ignored
+    (tmp_path / "run.json").write_text(json.dumps({"hyperparameters": {"lift_end": 60}}))
     out, png = tmp_path / "transfer.json", tmp_path / "transfer.png"
     assert tool.main(["--task", TASK, "--out", str(out), "--figure", str(png), f"s1={seed}"]) == 0
     assert png.read_bytes().startswith(b"\x89PNG")
@@ -44,6 +45,7 @@ def test_each_check_is_evaluated_on_the_zero_shot_robots(tool, tmp_path, capsys)
     assert all(m["per_robot"]["sigmaban"]["successes"] == 0 for m in row["models"])  # the zero policy
     table = capsys.readouterr().out
     assert "| s1 | 60 | check | 0 |  |" in table and "| s1 | 120 | check | 0 | yes |" in table
+    assert row["lift_end"] == 60 and "| s1 | ≥ 60 | mean of 2 | 0 |  |" in table
 
 
 def test_robot_names_may_have_spaces_around_the_commas(tool, tmp_path):
@@ -137,3 +139,11 @@ def test_bad_input_is_one_line_before_any_evaluation(tool, tmp_path, capsys, arg
     err = capsys.readouterr().err.strip()
     assert err.startswith("transfer_over_training: ") and message in err and "\n" not in err
     assert not out.exists()
+
+
+def test_the_mean_after_the_lift_counts_the_models_from_its_end_on(tool):
+    models = [{"steps": s, "per_robot": {"wolfgang": {"success_rate": r}}} for s, r in ((50, 0.9), (100, 0.2), (150, 0.6))]
+    n, mean = tool.after_lift({"lift_end": 100, "models": models}, ["wolfgang"])
+    assert n == 2 and mean["wolfgang"] == pytest.approx(0.4)
+    assert tool.after_lift({"lift_end": None, "models": models}, ["wolfgang"]) is None
+    assert tool.after_lift({"models": models}, ["wolfgang"]) is None  # a row written before lift_end was kept

@@ -7,7 +7,9 @@ from before checks were kept also gives its last checkpoint (``checkpoint.zip``,
 where that is not the selected one. Each is evaluated as ONNX, as the leaderboard stores
 policies, deterministically on the evaluation banks of the task's zero-shot robots (``--robots``
 names others, or ``all``). The selection never sees those robots, so the spread over a seed's
-models is how much its zero-shot rate depends on which model is kept. Prints a markdown table;
+models is how much its zero-shot rate depends on which model is kept. Prints a markdown table,
+with each seed's mean over its models from the end of its training lift on (``run.json``'s
+``lift_end``), the level it holds whichever of those models is kept;
 ``--out`` keeps the counts as JSON (with ``--add``, beside the seeds an earlier ``--out`` of the
 same task and robots holds), ``--figure`` draws them over training, ``--export DIR`` keeps each
 checkpoint's exported policy as ``DIR/<label>-<steps>.onnx``.
@@ -76,8 +78,30 @@ def seed_models(seed_dir: Path) -> tuple[list[Model], dict[str, Any]]:
     return sorted(models, key=lambda m: m.steps), selection
 
 
+def lift_end(seed_dir: Path) -> int | None:
+    """The step by which the run's training lift is off (its ``run.json``), if the run has one."""
+    record = seed_dir.parent / "run.json"
+    if not record.exists():
+        return None
+    try:
+        run = read_record(record, "give a seed folder of a getup-bench run")
+    except RunError as exc:
+        raise ToolError(str(exc)) from None
+    end = (run.get("hyperparameters") or {}).get("lift_end")
+    return int(end) if end else None
+
+
 def rate(per_robot: dict[str, dict]) -> str:
     return " / ".join(f"{100 * v['success_rate']:.0f}" for v in per_robot.values())
+
+
+def after_lift(row: dict, robots: list[str]) -> tuple[int, dict[str, float]] | None:
+    """How many models a seed has from its lift's end on, and their mean success per robot."""
+    end = row.get("lift_end")
+    late = [m for m in row["models"] if end is not None and m["steps"] >= end]
+    if not late:
+        return None
+    return len(late), {r: sum(m["per_robot"][r]["success_rate"] for m in late) / len(late) for r in robots}
 
 
 def table(rows: dict[str, dict], robots: list[str]) -> list[str]:
@@ -87,6 +111,11 @@ def table(rows: dict[str, dict], robots: list[str]) -> list[str]:
         for point in row["models"]:
             mark = "yes" if point["steps"] == row["selected_steps"] else ""
             lines.append(f"| {label} | {point['steps']:,} | {point['kind']} | {rate(point['per_robot'])} | {mark} |")
+    for label, row in rows.items():  # the level a seed holds once its lift is off, whichever model is kept
+        if late := after_lift(row, robots):
+            n, mean = late
+            rates = " / ".join(f"{100 * v:.0f}" for v in mean.values())
+            lines.append(f"| {label} | ≥ {row['lift_end']:,} | mean of {n} | {rates} |  |")
     return lines
 
 
@@ -189,7 +218,7 @@ def _main(argv: list[str] | None, exported: str) -> int:
                     except OSError as exc:
                         raise ToolError(f"--export {onnx.parent}: cannot write there ({exc.strerror})") from None
                 loaded.append((m, OnnxPolicy.load(onnx)))
-            found[label] = (path, loaded, selection)
+            found[label] = (path, loaded, selection, lift_end(Path(path)))
         for flag, out in (("--out", args.out), ("--figure", args.figure)):  # before, not after, the evaluations
             if out and not Path(out).resolve().parent.is_dir():
                 raise ToolError(f"{flag} {out}: its folder does not exist (create it first)")
@@ -198,14 +227,14 @@ def _main(argv: list[str] | None, exported: str) -> int:
         print(f"transfer_over_training: {exc}", file=sys.stderr)
         return 2
     rows = dict(kept)
-    for label, (path, loaded, selection) in found.items():
+    for label, (path, loaded, selection, end) in found.items():
         points = []
         for model, policy in loaded:
             per_robot = evaluate_policy(policy, spec, robots=robots)
             points.append({"steps": model.steps, "kind": model.kind, "file": model.path.name, "per_robot": per_robot})
         training_checks = [{k: c[k] for k in ("steps", "stood", "episodes")} for c in selection.get("checks", [])]
-        rows[label] = {"seed_dir": path, "selected_steps": selection.get("selected_steps"), "models": points,
-                       "training_checks": training_checks}  # fmt: skip
+        rows[label] = {"seed_dir": path, "selected_steps": selection.get("selected_steps"), "lift_end": end,
+                       "models": points, "training_checks": training_checks}  # fmt: skip
     print("\n".join(table(rows, robots)))
     if args.out:
         atomic_write_json(args.out, {"task": args.task, "spec_hash": spec.hash, "robots": robots,
