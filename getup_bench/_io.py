@@ -16,6 +16,15 @@ except ImportError:  # not POSIX: no locks
     fcntl = None
 
 
+def figure_png(fig) -> bytes:
+    """A matplotlib figure as PNG bytes: 110 dpi, tight, no software stamp (the same bytes each run)."""
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight", metadata={"Software": None})
+    return buf.getvalue()
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     """Write ``data`` to ``path`` via a temp file in the same folder and an atomic rename."""
     path = Path(path)

@@ -29,13 +29,12 @@ from typing import Any
 
 import torch
 
-from getup_bench._io import atomic_write_bytes, atomic_write_json
+from getup_bench._io import atomic_write_bytes, atomic_write_json, figure_png
 from getup_bench.agents.base import AgentError, get_agent
 from getup_bench.agents.baselines import OnnxPolicy
 from getup_bench.agents.run import RunError, read_record
 from getup_bench.agents.sb3 import CHECKPOINT, SelectionCallback
 from getup_bench.eval.evaluate import evaluate_policy
-from getup_bench.leaderboard.render import _png
 from getup_bench.tasks.registry import UnknownTaskError, get_spec
 
 
@@ -146,7 +145,7 @@ def figure(task: str, rows: dict[str, dict], robots: list[str]) -> bytes:
     fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
     fig.suptitle(f"{task}: success along training", fontsize=10)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
-    png = _png(fig)
+    png = figure_png(fig)
     plt.close(fig)
     return png
 

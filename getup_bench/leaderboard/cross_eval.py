@@ -214,9 +214,9 @@ def plot(rows: dict[str, Row], version: str) -> bytes:
     import matplotlib.pyplot as plt
     from matplotlib.patches import Rectangle
 
+    from getup_bench._io import figure_png
     from getup_bench.leaderboard.naming import token
     from getup_bench.leaderboard.paper import PAPER_CROSS_EVAL
-    from getup_bench.leaderboard.render import _png
 
     n = len(ROBOTS)
     measured = np.array([[100 * (rows[a].mean(b) if a in rows and rows[a].mean(b) is not None else np.nan)
@@ -246,6 +246,6 @@ def plot(rows: dict[str, Row], version: str) -> bytes:
     axes[0].set_ylabel("specialist trained on")
     fig.colorbar(im, ax=axes, fraction=0.025, pad=0.02, label="success % (mean over seeds)")
     fig.suptitle("Specialists on every robot: zero-shot success % (red box = its own robot)", fontsize=11)
-    data = _png(fig)
+    data = figure_png(fig)
     plt.close(fig)
     return data

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -10,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from getup_bench._io import atomic_write_bytes, atomic_write_text
+from getup_bench._io import atomic_write_bytes, atomic_write_text, figure_png
 from getup_bench.eval.stats import Trend, summarize, trend, welch
 from getup_bench.leaderboard import store, tables
 from getup_bench.leaderboard.naming import (
@@ -66,12 +65,6 @@ def _p(entry: dict[str, Any] | None, ref: dict[str, Any] | None, robot: str) -> 
     return welch(seed_rates(entry, robot), seed_rates(ref, robot)).p
 
 
-def _png(fig) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight", metadata={"Software": None})
-    return buf.getvalue()
-
-
 def plot_loo(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
     """Rows = held-out robot, columns = evaluated robot; diagonal (zero-shot) boxed; † p<0.05 vs specialist."""
     import matplotlib.pyplot as plt
@@ -106,7 +99,7 @@ def plot_loo(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
         f"{title}\nLeave-one-out success % (red box = zero-shot; † Welch p<0.05 vs specialist)", fontsize=10
     )
     fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04, label="success %")
-    data = _png(fig)
+    data = figure_png(fig)
     plt.close(fig)
     return data
 
@@ -249,7 +242,7 @@ def plot_scaling(chosen: dict[str, dict[str, Any]], title: str, cross: dict[str,
         ax.legend(fontsize=7, loc="best")
     axes[0].set_ylabel("success %")
     fig.suptitle(f"{title}: morphology scaling", fontsize=11, y=1.06)
-    data = _png(fig)
+    data = figure_png(fig)
     plt.close(fig)
     return data
 
@@ -299,7 +292,7 @@ def plot_shared(chosen: dict[str, dict[str, Any]], title: str) -> bytes:
     ax.set_title(f"{title}: specialist vs shared policy (95% CI; * Welch p<0.05)", fontsize=10)
     ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncols=len(series))
     ax.grid(axis="y", alpha=0.3)
-    data = _png(fig)
+    data = figure_png(fig)
     plt.close(fig)
     return data
 

@@ -9,6 +9,7 @@ from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
+from getup_bench._io import figure_png
 from getup_bench.tasks.registry import UnknownTaskError, get_spec
 
 # panel order and titles; procedural tasks have no fixed k and are left out
@@ -83,7 +84,6 @@ def plot_selection_checks(curves: list[SeedChecks], title: str) -> bytes:
     """PNG: one panel per task family; a thin line per seed, a thick one for each task's (and
     group's) mean over its seeds (each read linearly between its checks), a ring at each seed's
     selected model and a dotted line where the lift ends."""
-    import io
 
     import matplotlib.pyplot as plt
     import numpy as np
@@ -124,10 +124,9 @@ def plot_selection_checks(curves: list[SeedChecks], title: str) -> bytes:
     axes[0][0].set_ylim(-2, 102)
     fig.suptitle(title + "  (ring: selected model; dotted: lift off)", fontsize=10)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    data = figure_png(fig)
     plt.close(fig)
-    return buf.getvalue()
+    return data
 
 
 def write_selection_checks(root: Path, groups: set[tuple[str, str, str]], png: Path, title: str) -> int:
