@@ -126,7 +126,7 @@ def figure(task: str, rows: dict[str, dict], robots: list[str]) -> bytes:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(rows), figsize=(4.2 * len(rows), 3.7), sharey=True, squeeze=False)
+    fig, axes = plt.subplots(1, len(rows), figsize=(4.2 * len(rows), 3.7), sharex=True, sharey=True, squeeze=False)
     for ax, (label, row) in zip(axes[0], rows.items(), strict=True):
         steps = [m["steps"] / 1e3 for m in row["models"]]
         for i, robot in enumerate(robots):
