@@ -54,6 +54,9 @@ def test_robot_names_may_have_spaces_around_the_commas(tool, tmp_path):
     out = tmp_path / "transfer.json"
     assert tool.main(["--task", TASK, "--robots", " sigmaban , ", "--out", str(out), f"s1={seed}"]) == 0
     assert json.loads(out.read_text())["robots"] == ["sigmaban"]
+    # any order names the robots in the task's order, so that rows added later line up with the header
+    assert tool.main(["--task", TASK, "--robots", "wolfgang,bez1", "--out", str(out), f"s1={seed}"]) == 0
+    assert json.loads(out.read_text())["robots"] == ["bez1", "wolfgang"]
 
 
 def test_add_keeps_the_seeds_of_an_earlier_out(tool, tmp_path, capsys):

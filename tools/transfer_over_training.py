@@ -197,6 +197,7 @@ def _main(argv: list[str] | None, exported: str) -> int:
             raise ToolError(f"{args.task} has no zero-shot robots: name the robots to evaluate with --robots")
         if unknown := sorted(set(robots) - set(spec.eval_robots)):
             raise ToolError(f"--robots {','.join(unknown)}: not evaluation robots of {args.task} {list(spec.eval_robots)}")
+        robots = [r for r in spec.eval_robots if r in robots]  # the task's order, whatever the order given
         labelled = [item.partition("=") for item in args.seeds]
         if bad := [item for item, (_, eq, _) in zip(args.seeds, labelled, strict=True) if not eq]:
             raise ToolError(f"{bad[0]}: give each seed folder as LABEL=SEED_DIR, e.g. s1=runs/…/seed-1")
