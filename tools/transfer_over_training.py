@@ -49,15 +49,20 @@ class Model:
     path: Path
 
 
+def record(path: Path, fix: str) -> dict:
+    """A JSON object the tool reads (``read_record``), its problems as one-line ToolErrors."""
+    try:
+        return read_record(path, fix)
+    except RunError as exc:
+        raise ToolError(str(exc)) from None
+
+
 def seed_models(seed_dir: Path) -> tuple[list[Model], dict[str, Any]]:
     """A seed folder's models in step order, and ``train.json``'s selection (empty if it has none)."""
     if not seed_dir.is_dir():
         raise ToolError(f"{seed_dir}: not a folder (give a run's seed-K folder)")
-    record = seed_dir / "train.json"
-    try:  # a running seed has none yet
-        train = read_record(record, "give a finished or running seed folder") if record.exists() else {}
-    except RunError as exc:
-        raise ToolError(str(exc)) from None
+    train_json = seed_dir / "train.json"  # a running seed has none yet
+    train = record(train_json, "give a finished or running seed folder") if train_json.exists() else {}
     selection = train.get("selection") or {}
     selected = selection.get("selected_steps")
     models = [Model(steps, "check", p) for steps, p in SelectionCallback.check_policies(seed_dir).items()]
@@ -79,14 +84,10 @@ def seed_models(seed_dir: Path) -> tuple[list[Model], dict[str, Any]]:
 
 def lift_end(seed_dir: Path) -> int | None:
     """The step by which the run's training lift is off (its ``run.json``), if the run has one."""
-    record = seed_dir.parent / "run.json"
-    if not record.exists():
+    run_json = seed_dir.parent / "run.json"
+    if not run_json.exists():
         return None
-    try:
-        run = read_record(record, "give a seed folder of a getup-bench run")
-    except RunError as exc:
-        raise ToolError(str(exc)) from None
-    end = (run.get("hyperparameters") or {}).get("lift_end")
+    end = (record(run_json, "give a seed folder of a getup-bench run").get("hyperparameters") or {}).get("lift_end")
     return int(end) if end else None
 
 
@@ -161,10 +162,7 @@ def earlier_rows(out: str | None, spec, robots: list[str], labels: list[str]) ->
         raise ToolError("--add keeps the seeds of an earlier --out: give --out too")
     if not Path(out).exists():
         return {}
-    try:
-        earlier = read_record(Path(out), "give the JSON an earlier --out wrote")
-    except RunError as exc:
-        raise ToolError(str(exc)) from None
+    earlier = record(Path(out), "give the JSON an earlier --out wrote")
     if (earlier.get("task"), earlier.get("spec_hash"), earlier.get("robots")) != (spec.id, spec.hash, robots):
         raise ToolError(
             f"--add {out}: it holds {earlier.get('task')} on {earlier.get('robots')}, not {spec.id} on {robots} "
